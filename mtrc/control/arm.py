@@ -100,8 +100,12 @@ ARM_TOLERANCE: Final = Tolerance(position=1e-4, orientation=1e-3)
 """The palm goal's tolerances: 0.1 mm [m], 0.06 deg [rad]."""
 MINIMAL_DISPLACEMENT: Final = SecondaryGoalSpec(weight=0.01)
 """Prefer answers near the seed (seed 6.1: it keeps the arm from jumping between solutions)."""
-_YAW_GRID: Final = 721
-_BISECTIONS: Final = 48
+_TWO_PI: Final = 2.0 * math.pi
+_SETTLE_FIRST_RAD: Final = 1e-12
+"""The first step inwards from a closed-form boundary the reach model does not admit [rad]."""
+_SETTLE_RAD: Final = 1e-5
+"""How far inwards ``_settle`` looks for an admitted yaw [rad] (the two forms differ by float
+rounding only, about 1e-15 rad)."""
 _ARM_INDEX: Final = np.arange(len(ARM_JOINTS))
 
 
@@ -265,14 +269,16 @@ class _YawReach:
     """The feasible yaws at one anchor (``choose_yaw``).
 
     ``angles`` and ``feasible`` are the reach model itself (``ArmGeometry``, vectorised: a yaw
-    gives the same answer alone or among others); ``guess`` is its closed form, used only to
-    predict the steps of a bisection, each of which ``feasible`` then decides.
+    gives the same answer alone or among others); ``arcs`` is its closed form, which gives the
+    boundaries of the feasible yaws that ``feasible`` then confirms.
 
     The closed form: with the palm down the wrist centre circles the anchor as the yaw turns,
     so its squared distance from the shoulder is ``d2(yaw) = k - 2 r cos(yaw - phase)`` [m^2],
     and the elbow bend lies within the margins exactly where ``d2`` lies between the squared
     distances of the most and the least bent elbow allowed, i.e. where ``cos(yaw - phase)``
-    lies in ``[low_cos, high_cos]``.
+    lies in ``[low_cos, high_cos]``: where ``|yaw - phase|`` (modulo 2 pi) lies between
+    ``acos(high_cos)`` (closer to ``phase`` the elbow would bend too far) and ``acos(low_cos)``
+    (further away the arm would have to stretch beyond the margin).
 
     Attributes:
         geometry: the arm's reach.
@@ -280,7 +286,7 @@ class _YawReach:
         offset: the anchor's position relative to the wrist centre at yaw 0 [m].
         margin: the elbow margin [rad].
         phase: the yaw putting the wrist centre nearest to the shoulder [rad].
-        low_cos: the guess's lower bound on ``cos(yaw - phase)``.
+        low_cos: the closed form's lower bound on ``cos(yaw - phase)``.
         high_cos: its upper bound.
     """
 
@@ -325,24 +331,57 @@ class _YawReach:
         """Whether each of ``yaws`` [rad] is feasible (``feasible_yaws``)."""
         return _admitted(self.geometry, self.angles(yaws), self.margin)
 
-    def guess(self, yaw: float) -> bool:
-        """The closed form's prediction of ``feasible`` at ``yaw`` [rad]."""
-        return self.low_cos <= math.cos(yaw - self.phase) <= self.high_cos
+    def arcs(self, low: float, high: float) -> list[tuple[float, float]]:
+        """The closed form's feasible yaws within ``[low, high]`` [rad]: disjoint closed
+        intervals, in increasing order."""
+        if self.low_cos > self.high_cos or self.low_cos > 1.0 or self.high_cos < -1.0:
+            return []
+        inner = math.acos(min(self.high_cos, 1.0))
+        outer = math.acos(max(self.low_cos, -1.0))
+        turns = range(
+            math.floor((low - self.phase) / _TWO_PI) - 1,
+            math.ceil((high - self.phase) / _TWO_PI) + 2,
+        )
+        pieces = sorted(
+            (max(start, low), min(end, high))
+            for centre in (self.phase + _TWO_PI * turn for turn in turns)
+            for start, end in ((centre - outer, centre - inner), (centre + inner, centre + outer))
+            if max(start, low) <= min(end, high)
+        )
+        merged: list[tuple[float, float]] = []
+        for start, end in pieces:
+            if merged and start <= merged[-1][1]:
+                merged[-1] = (merged[-1][0], max(end, merged[-1][1]))
+            else:
+                merged.append((start, end))
+        return merged
+
+    def gap_middle(self, yaw: float) -> float:
+        """The yaw bending the elbow most nearest to ``yaw`` [rad]: the middle of the gap of
+        yaws that bend it too far."""
+        return self.phase + _TWO_PI * round((yaw - self.phase) / _TWO_PI)
 
 
-def _linspace(low: float, high: float) -> FloatArray:
-    """``_YAW_GRID`` yaws evenly from ``low`` to ``high`` [rad] (read-only)."""
-    grid = np.linspace(low, high, _YAW_GRID)
-    grid.flags.writeable = False
-    return grid
+def _settle(reach: _YawReach, edge: float, inward: float) -> float | None:
+    """``edge`` [rad], a boundary of the closed form's feasible yaws, or the nearest yaw
+    ``inward`` (+1 or -1) of it that the reach model admits, at most ``_SETTLE_RAD`` [rad]
+    in (float rounding of the two forms); None if there is none."""
+    step = _SETTLE_FIRST_RAD
+    yaw = edge
+    while abs(yaw - edge) <= _SETTLE_RAD:
+        if bool(reach.feasible(np.array([yaw]))[0]):
+            return yaw
+        yaw = edge + inward * step
+        step *= 4.0
+    return None
 
 
-_DEFAULT_GRID: Final = _linspace(*YAW_RANGE)
-
-
-def _yaw_grid(low: float, high: float) -> FloatArray:
-    """``_linspace(low, high)``; made once for ``YAW_RANGE``, the range the controls use."""
-    return _DEFAULT_GRID if (low, high) == YAW_RANGE else _linspace(low, high)
+def _nearest(reach: _YawReach, edges: Sequence[float], inward: float) -> float | None:
+    """The first of ``edges`` [rad] (nearest first) that settles (``_settle``), settled."""
+    for edge in edges:
+        if (yaw := _settle(reach, edge, inward)) is not None:
+            return yaw
+    return None
 
 
 def choose_yaw(
@@ -361,89 +400,38 @@ def choose_yaw(
     sides, the side of ``measured`` relative to the gap's middle (the yaw bending the elbow
     most). ``commanded`` if no yaw is feasible.
 
-    The nearest feasible yaw on each side is the last feasible one of a ``_YAW_GRID``-point grid
-    before ``commanded`` (first after it), moved towards ``commanded`` by ``_BISECTIONS``
-    bisections (``_edges``)."""
+    The nearest feasible yaw on each side is the boundary of the feasible yaws there, from the
+    reach's closed form (``_YawReach.arcs``), confirmed by the reach model (``_settle``)."""
     low, high = yaw_range
     commanded = clip(low, high, commanded)
     reach = _YawReach.at(
         geometry, anchor, margin, geometry.palm_offset() if offset is None else offset
     )
-    grid = _yaw_grid(low, high)
-    if reach.guess(commanded):  # likely feasible: look at it alone first
-        bend = reach.angles(np.array([commanded]))
-        if bool(_admitted(geometry, bend, margin)[0]):
-            return commanded
-        bends = reach.angles(grid)
-    else:  # likely not: the grid with it, in one evaluation
-        both = reach.angles(np.concatenate(([commanded], grid)))
-        bend, bends = both[:1], both[1:]
-        if bool(_admitted(geometry, bend, margin)[0]):
-            return commanded
-    feasible = _admitted(geometry, bends, margin)
-    below = np.flatnonzero(feasible & (grid < commanded))
-    above = np.flatnonzero(feasible & (grid > commanded))
-    starts: dict[str, float] = {}
-    if below.size:
-        starts["below"] = float(grid[below[-1]])
-    if above.size:
-        starts["above"] = float(grid[above[0]])
-    if not starts:
+    arcs = reach.arcs(low, high)
+    likely = any(start <= commanded <= end for start, end in arcs)
+    if likely and bool(reach.feasible(np.array([commanded]))[0]):
         return commanded
-    sides = dict(zip(starts, _edges(reach, [(v, commanded) for v in starts.values()]), strict=True))
+    below = [min(end, commanded) for start, end in reversed(arcs) if start <= commanded]
+    above = [max(start, commanded) for start, end in arcs if end >= commanded]
+    probes = [commanded, *below[:1], *above[:1]]  # one evaluation of the reach model
+    bends = reach.angles(np.array(probes))
+    admitted = dict(zip(probes, _admitted(geometry, bends, margin).tolist(), strict=False))
+    if admitted[commanded]:
+        return commanded
+    sides: dict[str, float] = {}
+    for side, edges, inward in (("below", below, -1.0), ("above", above, 1.0)):
+        yaw = edges[0] if edges and admitted[edges[0]] else _nearest(reach, edges, inward)
+        if yaw is not None:
+            sides[side] = yaw
+    if not sides:
+        return commanded
     if len(sides) == 1:
         return next(iter(sides.values()))
-    if bool(bend[0] > geometry.elbow_limit - margin):  # in the gap (NaN compares False)
-        middle = float(grid[int(np.nanargmax(bends))])
+    if bool(bends[0] > geometry.elbow_limit - margin):  # in the gap (NaN compares False)
+        middle = reach.gap_middle(commanded)
         reference = commanded if measured is None else measured
         return sides["above"] if reference >= middle else sides["below"]
     return min(sides.values(), key=lambda yaw: (abs(yaw - commanded), yaw))
-
-
-def _edges(reach: _YawReach, pairs: Sequence[tuple[float, float]]) -> list[float]:
-    """For each (good, bad) pair of yaws [rad] (``good`` feasible), the feasible end of the
-    boundary between them after ``_BISECTIONS`` bisections: the midpoint replaces ``good``
-    where it is feasible, else ``bad``.
-
-    Batched and exact: the remaining steps of every pair are predicted (``reach.guess``), all
-    their midpoints are checked in one ``reach.feasible`` call, and each pair takes its steps up
-    to and including its first wrong guess (with the true answer there); the rest is predicted
-    anew. Every step is decided by ``feasible``, so the midpoints are those of one-at-a-time
-    bisection."""
-    state = [(float(good), float(bad)) for good, bad in pairs]
-    steps = [0] * len(state)
-    while any(n < _BISECTIONS for n in steps):
-        paths = [
-            _predicted_path(reach, *state[i], _BISECTIONS - steps[i]) for i in range(len(state))
-        ]
-        truth = iter(reach.feasible(np.array([m for path in paths for m, _ in path])).tolist())
-        for i, path in enumerate(paths):
-            good, bad = state[i]
-            answers = [next(truth) for _ in path]
-            for (middle, guessed), actual in zip(path, answers, strict=True):
-                good, bad = (middle, bad) if actual else (good, middle)
-                steps[i] += 1
-                if actual != guessed:
-                    break
-            state[i] = (good, bad)
-    return [good for good, _ in state]
-
-
-def _predicted_path(
-    reach: _YawReach, good: float, bad: float, steps: int
-) -> list[tuple[float, bool]]:
-    """The next ``steps`` bisection midpoints [rad] between ``good`` and ``bad`` with the
-    guessed feasibility of each, the guesses deciding the steps."""
-    path = []
-    for _ in range(steps):
-        middle = 0.5 * (good + bad)
-        guessed = reach.guess(middle)
-        path.append((middle, guessed))
-        if guessed:
-            good = middle
-        else:
-            bad = middle
-    return path
 
 
 def leg_towards(start: PalmTarget, goal: PalmTarget, fraction: float) -> tuple[PalmTarget, bool]:
@@ -481,13 +469,6 @@ class RobotState:
     measured: FloatArray
     targets: FloatArray
     interlock: bool
-
-    @classmethod
-    def of(cls, measured: Sequence[float], targets: Sequence[float], interlock: bool) -> RobotState:
-        """From value sequences in ``ALL_JOINTS`` order."""
-        return cls(
-            np.array(measured, dtype=np.float64), np.array(targets, dtype=np.float64), interlock
-        )
 
     @property
     def known(self) -> bool:

@@ -311,8 +311,9 @@ def _plain_choose_yaw(
     yaw_range: tuple[float, float],
     offset: np.ndarray | None,
 ) -> float:
-    """``choose_yaw`` as first written, the reference for the faster one: every bisection
-    midpoint checked on its own with ``feasible_yaws``, the grid scanned in Python."""
+    """``choose_yaw`` as first written, the reference for the closed-form one: a 721-point grid
+    scanned in Python, then every bisection midpoint towards the commanded yaw checked on its
+    own with ``feasible_yaws``."""
     low, high = yaw_range
     commanded = max(low, min(commanded, high))
     off = geometry.palm_offset() if offset is None else offset
@@ -352,10 +353,11 @@ def _plain_choose_yaw(
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_yaw_choice_is_the_plain_search_to_the_bit(model: RobotModel, seed: int) -> None:
-    """The batched edge search gives exactly (==, not approximately) the yaw of one-at-a-time
-    bisection, near the arm (where the commanded yaw often does not reach) and far from it,
-    for other margins, offsets and yaw ranges too."""
+def test_yaw_choice_is_the_plain_search(model: RobotModel, seed: int) -> None:
+    """The closed-form yaw choice gives the yaw of a grid scan and one-at-a-time bisection (to
+    1e-12 rad: float rounding), always one the reach model admits, near the arm (where the
+    commanded yaw often does not reach) and far from it, for other margins, offsets and yaw
+    ranges too."""
     geometry = ArmGeometry.from_model(model)
     rng = np.random.default_rng(seed)
     turned = 0
@@ -377,14 +379,17 @@ def test_yaw_choice_is_the_plain_search_to_the_bit(model: RobotModel, seed: int)
         plain = _plain_choose_yaw(
             geometry, anchor, commanded, measured, margin=margin, yaw_range=yaw_range, offset=offset
         )
-        assert fast == plain, (anchor, commanded, measured, margin, yaw_range, offset)
+        assert fast == pytest.approx(plain, abs=1e-12), (anchor, commanded, measured, margin)
+        off = geometry.palm_offset() if offset is None else offset
+        if feasible_yaws(geometry, anchor, [plain], margin, off)[0]:
+            assert feasible_yaws(geometry, anchor, [fast], margin, off)[0]
         turned += fast != max(yaw_range[0], min(commanded, yaw_range[1]))
-    assert turned > 20  # the bisections were exercised
+    assert turned > 20  # the boundaries were exercised
 
 
 def test_yaw_feasibility_does_not_depend_on_the_batch(model: RobotModel) -> None:
-    """A yaw's elbow bend and feasibility are the same alone and among others (what lets the
-    yaw search check many bisection midpoints in one evaluation)."""
+    """A yaw's elbow bend and feasibility are the same alone and among others (the reach
+    model is vectorised: the viewer of a batch and of one yaw must agree)."""
     geometry = ArmGeometry.from_model(model)
     rng = np.random.default_rng(4)
     margin = math.radians(10.0)
@@ -406,14 +411,13 @@ def test_yaw_feasibility_does_not_depend_on_the_batch(model: RobotModel) -> None
         ]
 
 
-def test_the_closed_form_of_the_reach_predicts_the_model(model: RobotModel) -> None:
-    """The closed form the yaw search predicts its steps with (``_YawReach.guess``) agrees with
-    the reach model away from the boundaries of the feasible yaws (a wrong guess costs time,
-    never the result)."""
+def test_the_closed_form_of_the_reach_is_the_model(model: RobotModel) -> None:
+    """The closed form the yaw choice takes its boundaries from (``_YawReach.arcs``) admits
+    exactly the yaws the reach model admits, over whole turns and in the controls' range."""
     geometry = ArmGeometry.from_model(model)
     rng = np.random.default_rng(5)
     margin = math.radians(10.0)
-    wrong = total = 0
+    wrong = total = partial = 0
     for _ in range(40):
         anchor = (
             float(rng.uniform(-0.4, 0.4)),
@@ -421,9 +425,14 @@ def test_the_closed_form_of_the_reach_predicts_the_model(model: RobotModel) -> N
             float(rng.uniform(0.8, 1.4)),
         )
         reach = _YawReach.at(geometry, anchor, margin, geometry.palm_offset())
-        yaws = rng.uniform(-math.pi, math.pi, 200)
-        truth = reach.feasible(yaws)
-        guesses = [reach.guess(float(y)) for y in yaws]
-        wrong += sum(g != bool(t) for g, t in zip(guesses, truth, strict=True))
-        total += len(yaws)
+        for low, high in ((-math.pi, math.pi), (-math.pi / 2, math.pi / 2)):
+            arcs = reach.arcs(low, high)
+            assert all(a <= b < c for (a, b), (c, _) in itertools.pairwise(arcs))
+            yaws = rng.uniform(low, high, 200)
+            truth = reach.feasible(yaws)
+            inside = [any(a <= y <= b for a, b in arcs) for y in yaws]
+            wrong += sum(g != bool(t) for g, t in zip(inside, truth, strict=True))
+            total += len(yaws)
+            partial += 0 < sum(inside) < len(yaws)
     assert wrong == 0, f"{wrong} of {total}"
+    assert partial > 20  # most anchors have feasible and infeasible yaws
