@@ -9,11 +9,11 @@ Two kinds, as in BioIK (seed Table 4.1; BioIK's goal_types.h):
   success.
 
 The solver minimises ``1/2 sum_goals |w_g * r_g|^2`` where ``r_g`` is a goal's residual and
-``w_g`` its row weights (``row_weights``; the goal's weight, times ``ORIENTATION_SCALE`` on
-rotation rows). Residuals are unweighted; Jacobians are with respect to the solver's variable
-vector ``x`` [rad] (the moving joints, a finger's J1 folded into its J2), computed from the
-link's ``LOCAL_WORLD_ALIGNED`` 6 x n Jacobian ``J`` (rows: linear [m/rad], then angular
-[rad/rad], both in world axes).
+``w_g`` its row weights (``block_weights``, one per 3-row block: the goal's weight, times
+``ORIENTATION_SCALE`` on rotation rows). Residuals are unweighted; Jacobians are with respect
+to the solver's variable vector ``x`` [rad] (the moving joints, a finger's J1 folded into its
+J2), computed from the link's ``LOCAL_WORLD_ALIGNED`` 6 x n Jacobian ``J`` (rows: linear
+[m/rad], then angular [rad/rad], both in world axes).
 """
 
 from __future__ import annotations
@@ -64,10 +64,6 @@ class FrameGoal(ABC):
         """The weight of each 3-row block (``weight``, times ``ORIENTATION_SCALE`` on
         orientation blocks)."""
 
-    def row_weights(self) -> Array:
-        """The weight of each residual row (rows,)."""
-        return np.repeat(np.array(self.block_weights), 3)
-
     @abstractmethod
     def residual(self, p: Array, R: Array) -> Array:
         """The unweighted residual (rows,) for the frame at ``p`` [m] with rotation ``R``."""
@@ -82,14 +78,6 @@ class FrameGoal(ABC):
 
         ``J``'s columns may be any set of joints (or variables): the result has the same.
         """
-
-    def within(self, r: Array) -> bool:
-        """Whether the residual ``r`` is within this goal's tolerances."""
-        position_error, orientation_error = self.errors(r)
-        return (
-            position_error <= self.position_tolerance
-            and orientation_error <= self.orientation_tolerance
-        )
 
 
 def _rotation_from_quaternion(xyzw: tuple[float, float, float, float]) -> Array:

@@ -17,6 +17,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Final
 
 import numpy as np
@@ -90,15 +91,20 @@ class Variables:
 
     def reduce(self, J: Array) -> Array:
         """A (rows, nq) Jacobian's columns for ``x``: a coupled J1's column adds to its J2's."""
-        if not self.coupled_j1.size and self._contiguous:
-            return J[:, self.index[0] : self.index[0] + self.index.size]
+        columns = self._columns
+        if columns is not None:
+            return J[:, columns]
         out: Array = J @ self.selection
         return out
 
-    @property
-    def _contiguous(self) -> bool:
+    @cached_property
+    def _columns(self) -> slice | None:
+        """The variables' Jacobian columns as one slice where they are contiguous and no J1
+        is coupled (``reduce`` then needs no product), else None."""
         i = self.index
-        return bool(i.size) and int(i[-1]) - int(i[0]) + 1 == i.size
+        if self.coupled_j1.size or not i.size or int(i[-1]) - int(i[0]) + 1 != i.size:
+            return None
+        return slice(int(i[0]), int(i[0]) + int(i.size))
 
 
 @dataclass(slots=True)

@@ -65,7 +65,7 @@ def test_residuals_vanish_at_the_target(model: RobotModel) -> None:
     for goal in _goals(model, q):
         r = _residual(model, goal, q)
         assert np.abs(r).max() < 1e-9
-        assert goal.within(r)
+        assert max(goal.errors(r)) < 1e-9
 
 
 def test_errors_are_distance_and_rotation_angle(model: RobotModel) -> None:
@@ -79,18 +79,7 @@ def test_errors_are_distance_and_rotation_angle(model: RobotModel) -> None:
     position_error, orientation_error = goal.errors(goal.residual(p, R))
     assert position_error == pytest.approx(0.05)
     assert orientation_error == pytest.approx(0.3)
-    assert goal.row_weights().tolist() == [1.0] * 3 + [ORIENTATION_SCALE] * 3
-
-
-def test_within_uses_each_goals_tolerance(model: RobotModel) -> None:
-    """A goal counts as reached only when its own error is within its own tolerance."""
-    q = model.home()
-    p, _ = model.frame_pose(q, "thtip")
-    loose = PositionGoal("thtip", tuple(p + np.array([0.0, 0.0, 0.002])), 1.0, 0.003)
-    tight = PositionGoal("thtip", tuple(p + np.array([0.0, 0.0, 0.002])), 1.0, 0.001)
-    _, R = model.frame_pose(q, "thtip")
-    assert loose.within(loose.residual(p, R))
-    assert not tight.within(tight.residual(p, R))
+    assert goal.block_weights == (1.0, ORIENTATION_SCALE)
 
 
 @settings(max_examples=15, deadline=None, derandomize=True)

@@ -71,6 +71,23 @@ def _fingertip_request(model: RobotModel, q: np.ndarray, seed: np.ndarray) -> di
     }
 
 
+def test_the_tolerance_decides_when_a_goal_is_reached(model: RobotModel, solver: IKSolver) -> None:
+    """A fingertip 2 mm from its goal counts as there with a 3 mm tolerance (the seed comes
+    back unchanged: no jitter) and not with a 1 mm one (the hand moves to it)."""
+    q = model.home()
+    tip = model.frame_pose(q, "thtip")[0] + np.array([0.0, 0.0, 0.002])
+    fields = {
+        "seed": model.to_dict(q),
+        "position_goals": [{"link": "thtip", "position": tip.tolist()}],
+    }
+    loose = _solve(solver, **fields, tolerance={"position": 0.003})
+    tight = _solve(solver, **fields, tolerance={"position": 0.001})
+    assert loose.ok and tight.ok
+    assert np.array_equal(_q(model, loose), q)
+    moved = np.linalg.norm(model.frame_pose(_q(model, tight), "thtip")[0] - tip)
+    assert moved <= 0.001 and not np.array_equal(_q(model, tight), q)
+
+
 def _hand_config(model: RobotModel, rng: np.random.Generator) -> np.ndarray:
     q = model.home()
     q[:7] += rng.uniform(-0.3, 0.3, 7)
