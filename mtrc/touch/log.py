@@ -132,24 +132,6 @@ class TouchLogWriter:
         if header is not None:
             self._line({"type": "log", "v": LOG_VERSION, **header})
 
-    def record(self, raw: str | bytes, rt_ms: float) -> ClientMessage:
-        """Parse a received frame and log it: as a message with ``rt``, or as ``invalid``.
-
-        Returns:
-            the parsed message.
-
-        Raises:
-            BadMessageError: the frame failed validation (it has been logged as ``invalid``).
-        """
-        try:
-            obj = decode_frame(raw)
-            message = validate_client_object(obj)
-        except BadMessageError as error:
-            self.write_invalid(raw, error.detail, rt_ms)
-            raise
-        self.write_message(obj, rt_ms)
-        return message
-
     def write_message(self, message: Mapping[str, Any], rt_ms: float) -> None:
         """Log a valid message's JSON object as received, with ``rt`` [ms] added at the end."""
         if "rt" in message:

@@ -16,7 +16,14 @@ from mtrc.touch.log import (
     read_log_header,
     read_touch_log,
 )
-from mtrc.touch.protocol import Heartbeat, Hello, Pointers, parse_client_message
+from mtrc.touch.protocol import (
+    Heartbeat,
+    Hello,
+    Pointers,
+    decode_frame,
+    parse_client_message,
+    validate_client_object,
+)
 
 HELLO = '{"type":"hello","t":5,"v":1,"width":1280,"height":800,"px_per_mm":5.2,"dpr":2}'
 DOWN = '{"type":"pointers","t":20,"events":[{"id":1,"phase":"down","x":10,"y":20}]}'
@@ -24,13 +31,25 @@ BAD = '{"type":"pointers","t":30,"events":[{"id":1,"phase":"move","x":NaN,"y":20
 BEAT = '{"type": "heartbeat", "t": 40.5}'
 
 
+def record(writer: TouchLogWriter, raw: str | bytes, rt_ms: float) -> None:
+    """Log a received frame as the session hub does: the message with ``rt``, or ``invalid``
+    (then raise the validation error)."""
+    try:
+        obj = decode_frame(raw)
+        validate_client_object(obj)
+    except BadMessageError as error:
+        writer.write_invalid(raw, error.detail, rt_ms)
+        raise
+    writer.write_message(obj, rt_ms)
+
+
 def write_session(path: Path) -> None:
     with TouchLogWriter(path, header={"created": "2024-01-01T00:00:00Z", "mtrc": "0.1.0"}) as w:
-        w.record(HELLO, 1000.0)
-        w.record(DOWN, 1016)
+        record(w, HELLO, 1000.0)
+        record(w, DOWN, 1016)
         with pytest.raises(BadMessageError):
-            w.record(BAD, 1032.5)
-        w.record(BEAT, 1050.0)
+            record(w, BAD, 1032.5)
+        record(w, BEAT, 1050.0)
 
 
 def test_written_session_reads_back(tmp_path: Path) -> None:
@@ -90,8 +109,8 @@ def test_crash_mid_session_keeps_every_line_written(tmp_path: Path) -> None:
     """A session whose writer was never closed reads back up to its last line."""
     path = tmp_path / "crash.jsonl"
     writer = TouchLogWriter(path, header={})
-    writer.record(HELLO, 1.0)
-    writer.record(DOWN, 2.0)
+    record(writer, HELLO, 1.0)
+    record(writer, DOWN, 2.0)
     # No close: another reader sees every line already received.
     entries = list(read_touch_log(path))
     assert [e.time_ms for e in entries] == [1.0, 2.0]
@@ -102,8 +121,8 @@ def test_torn_last_line_is_skipped(tmp_path: Path) -> None:
     """A final line cut off mid-write (no newline, not JSON) is ignored; the rest replays."""
     path = tmp_path / "torn.jsonl"
     with TouchLogWriter(path) as writer:
-        writer.record(HELLO, 1.0)
-        writer.record(DOWN, 2.0)
+        record(writer, HELLO, 1.0)
+        record(writer, DOWN, 2.0)
     with path.open("a", encoding="utf-8") as file:
         file.write('{"type":"pointers","t":30,"ev')
     assert [e.line for e in read_touch_log(path)] == [1, 2]
@@ -114,11 +133,11 @@ def test_invalid_frames_are_cut_at_4_kib(tmp_path: Path) -> None:
     path = tmp_path / "big.jsonl"
     huge = "é" * 5000  # 10000 bytes of UTF-8
     with TouchLogWriter(path) as writer:
-        writer.record(HELLO, 1.0)
+        record(writer, HELLO, 1.0)
         with pytest.raises(BadMessageError):
-            writer.record(huge, 2.0)
+            record(writer, huge, 2.0)
         with pytest.raises(BadMessageError):
-            writer.record(b"\xff\xfe{", 3.0)
+            record(writer, b"\xff\xfe{", 3.0)
     invalid = [e.invalid for e in read_touch_log(path) if e.invalid is not None]
     assert invalid[0].raw == "é" * (MAX_RAW_BYTES // 2)
     assert invalid[0].error.startswith("frame is not valid JSON")
@@ -131,9 +150,9 @@ def test_any_text_can_be_logged_and_read_back(tmp_path: Path) -> None:
     no UTF-8 file can hold) are dropped instead of crashing the recording."""
     path = tmp_path / "text.jsonl"
     with TouchLogWriter(path) as writer:
-        writer.record(HELLO, 1.0)
+        record(writer, HELLO, 1.0)
         with pytest.raises(BadMessageError):
-            writer.record('{"type":"héllo\ud800","t":0}', 2.0)
+            record(writer, '{"type":"héllo\ud800","t":0}', 2.0)
         writer.write_invalid("broken \ud800 text", "why", 3.0)
     assert path.read_bytes().isascii()
     invalid = [e.invalid for e in read_touch_log(path) if e.invalid is not None]
