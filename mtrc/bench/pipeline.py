@@ -9,15 +9,16 @@ Three results (PROTOCOL.md "Benchmark output", solver ``mtrc``):
   real websockets against ``create_app(settings)`` on uvicorn (``pipeline_load``).
 
 The first two run in this process on ``MonotonicClock`` the way ``mtrc serve`` runs the Runtime
-(``_Pipeline``): one asyncio loop with a task that calls ``runtime.poll(now)`` and sleeps until
-``runtime.next_due()`` (the server's drive loop), a task encoding ``runtime.state()`` at
-``server.state_hz`` (the broadcast's work), the page's heartbeats every 50 ms, a feeder sending
-the frames at 120 Hz, and a probe measuring the loop's lag; IK runs in its worker process
-(``ProcessIK``). A message is handled as the session hub handles a controller's frame: the text
-is parsed and validated (``parse_client_message``), ``runtime.poll(now)`` runs what is due, then
-``runtime.handle(message, now)``. The session starts as the page does: ``hello`` (2048 x 1536 px,
-264 px per inch), ``mode``, the interlock engaged once the robot is initialised, heartbeats; an
-untimed ``arm home`` then waits for the IK worker's first answer (its start-up is not a figure).
+(``_Pipeline``): one asyncio loop with the server's drive task (``mtrc.server.drive``: it calls
+``runtime.poll(now)`` and waits until ``runtime.next_due()`` or an IK answer), a task encoding
+``runtime.state()`` at ``server.state_hz`` (the broadcast's work), the page's heartbeats every
+50 ms, a feeder sending the frames at 120 Hz, and a probe measuring the loop's lag; IK runs in
+its worker process (``ProcessIK``). A message is handled as the session hub handles a
+controller's frame: the text is parsed and validated (``parse_client_message``),
+``runtime.poll(now)`` runs what is due, then ``runtime.handle(message, now)``. The session
+starts as the page does: ``hello`` (2048 x 1536 px, 264 px per inch), ``mode``, the interlock
+engaged once the robot is initialised, heartbeats; an untimed ``arm home`` then waits for the
+IK worker's first answer (its start-up is not a figure).
 
 Figures:
 
@@ -53,7 +54,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import math
 import os
 import sys
 import time
@@ -61,8 +61,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
-
-import numpy as np
 
 from mtrc.bench import report
 from mtrc.bench.pipeline_streams import (
@@ -75,12 +73,14 @@ from mtrc.bench.pipeline_streams import (
 from mtrc.clock import MonotonicClock
 from mtrc.errors import ConfigError, MtrcError
 from mtrc.names import ARM_JOINTS, HAND_JOINTS
+from mtrc.server.drive import RepeatedFailure, drive
+from mtrc.server.wire import json_safe
 
 if TYPE_CHECKING:
     from mtrc.config import Settings
     from mtrc.control.arm import IKJob
     from mtrc.robot.axes import AxesSnapshot, AxisManager
-    from mtrc.server.ik_worker import IKAnswer, IKMailbox
+    from mtrc.server.ik_worker import HasFileno, IKAnswer, IKMailbox
     from mtrc.server.runtime import Runtime
 
 Progress = Callable[[str], None]
@@ -182,6 +182,9 @@ class _TimedMailbox:
     def idle(self) -> bool:
         return self.inner.idle
 
+    def answer_signal(self) -> HasFileno | None:
+        return self.inner.answer_signal()
+
     def leg_start(self, job: IKJob) -> float | None:
         return self._starts.get(job)
 
@@ -258,13 +261,8 @@ class _Pipeline:
     # -- the server's tasks ----------------------------------------------------------------
 
     async def drive(self) -> None:
-        """``mtrc.server.app``'s drive loop: poll when due, never block."""
-        runtime, clock = self.runtime, self.clock
-        while not self.stopping:
-            with contextlib.suppress(Exception):  # the server logs and goes on
-                runtime.poll(clock.now())
-            delay = runtime.next_due() - clock.now()
-            await asyncio.sleep(min(max(delay, 0.0005), 0.1))
+        """The server's drive task (``mtrc.server.drive``): poll when due or answered."""
+        await drive(self.runtime, self.clock, RepeatedFailure("Runtime.poll"))
 
     async def broadcast(self) -> None:
         """The state broadcast's work on the loop: ``state()`` encoded at ``state_hz``."""
@@ -588,19 +586,6 @@ def benchmark(
     return machine, results
 
 
-def _finite(value: Any) -> Any:
-    """JSON-safe: NaN and infinities (none expected) become None."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite(v) for v in value]
-    if isinstance(value, np.generic):
-        return _finite(value.item())
-    return value
-
-
 def main(quick: bool = False, json_out: Path | None = None, seconds: float | None = None) -> int:
     """The ``mtrc bench pipeline`` verb: run, print the tables, write the JSON; exit code.
 
@@ -610,7 +595,7 @@ def main(quick: bool = False, json_out: Path | None = None, seconds: float | Non
         raise ConfigError("--samples (seconds per stream) must be positive", samples=seconds)
     length = seconds if seconds is not None else (QUICK_S if quick else FULL_S)
     machine, results = benchmark(length, quick=quick)
-    results = [_finite(r) for r in results]
+    results = [json_safe(r) for r in results]
     print(report.table(results))
     print()
     print(figures_table(results))

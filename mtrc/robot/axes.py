@@ -15,6 +15,8 @@ Rules (SI units throughout: [rad], [rad/s], [s]):
   ``max_velocity * speed_scale / rate_hz``. Only the tick is rate-limited: ``force``, ``stop()``,
   locking and initialisation set current targets directly (the latter three to measured values,
   i.e. to where the robot is).
+- Speed scale: given at construction and changeable live (``set_speed_scale``); a change
+  applies from the next tick on, to target moves and to constant moves in progress alike.
 - Limits: targets are clipped into ``[lower, upper]``, and so are measured values copied into
   targets, so a current target never leaves its limits.
 - Interlock: the manager starts locked. Locking copies the measured values into targets and
@@ -232,7 +234,8 @@ class AxisManager:
     Args:
         specs: the axes, in the order of every list (``names``); names must be unique.
         rate_hz: tick rate ``f`` [Hz]; ``tick()`` is one period 1 / f.
-        speed_scale: every axis's maximum speed is ``max_velocity * speed_scale`` (0 < s <= 1).
+        speed_scale: every axis's maximum speed is ``max_velocity * speed_scale`` (0 < s <= 1),
+            at first (``set_speed_scale`` changes it live).
         init_samples: measured samples of every axis needed before targets are accepted.
     """
 
@@ -252,7 +255,8 @@ class AxisManager:
         self._init_samples = int(init_samples)
         self._lower = np.array([s.lower for s in self._specs], dtype=np.float64)
         self._upper = np.array([s.upper for s in self._specs], dtype=np.float64)
-        self._max_speed = np.array([s.max_velocity for s in self._specs]) * self._speed_scale
+        self._base_speed = np.array([s.max_velocity for s in self._specs])  # [rad/s], unscaled
+        self._max_speed = self._base_speed * self._speed_scale
         self._max_step = self._max_speed / self._rate_hz
         self._groups = {
             g: tuple(i for i, s in enumerate(self._specs) if s.group == g) for g in GROUPS
@@ -286,6 +290,11 @@ class AxisManager:
         return self._rate_hz
 
     @property
+    def speed_scale(self) -> float:
+        """The live speed scale: every axis's maximum speed is ``max_velocity`` times this."""
+        return self._speed_scale
+
+    @property
     def init_samples(self) -> int:
         """Samples of every axis needed before targets are accepted."""
         return self._init_samples
@@ -306,7 +315,7 @@ class AxisManager:
         return self._engaged
 
     def max_speed(self, name: str) -> float:
-        """The axis's maximum speed after ``speed_scale`` [rad/s]."""
+        """The axis's maximum speed after the live ``speed_scale`` [rad/s]."""
         return float(self._max_speed[self._lookup(name)])
 
     def snapshot(self) -> AxesSnapshot:
@@ -321,6 +330,11 @@ class AxisManager:
             status=self._status,
             samples=int(self._samples.min()),
         )
+
+    def joint_values(self) -> tuple[FloatArray, FloatArray]:
+        """Copies of the measured values and of the targets [rad] in ``names`` order (NaN:
+        not known yet): what the controls need, without a whole ``snapshot``."""
+        return self._measured.copy(), self._target.copy()
 
     # ---- observers -------------------------------------------------------------------------
 
@@ -536,6 +550,32 @@ class AxisManager:
                 self._target[i] = min(max(0.0, spec.lower), spec.upper)
         self._velocity[:] = 0.0
         self._notify()
+
+    # ---- speed scale -----------------------------------------------------------------------
+
+    def set_speed_scale(self, speed_scale: float) -> None:
+        """Change the speed scale live: from the next tick on, every axis's maximum speed is
+        ``max_velocity * speed_scale`` [rad/s], i.e. a tick steps at most
+        ``max_velocity * speed_scale / rate_hz`` [rad].
+
+        Always allowed (interlock held or not, robot initialised or not); a ceiling, if any, is
+        the caller's business. Targets are kept: a move in progress goes on at the new speed.
+        Constant moves in progress are clipped to the new maximum speed (and observers told);
+        raising the scale later does not speed them up again, a new ``start_moving`` does. A
+        non-finite value or one outside (0, 1] raises ``BadMessageError`` and changes nothing.
+        """
+        scale = float(speed_scale)
+        if not (math.isfinite(scale) and 0.0 < scale <= 1.0):
+            raise BadMessageError(
+                f"a speed scale must lie in (0, 1], not {scale}", speed_scale=scale
+            )
+        self._speed_scale = scale
+        self._max_speed = self._base_speed * scale
+        self._max_step = self._max_speed / self._rate_hz
+        clipped = np.clip(self._velocity, -self._max_speed, self._max_speed)
+        if not np.array_equal(clipped, self._velocity):
+            self._velocity = clipped
+            self._notify()
 
     # ---- interlock -------------------------------------------------------------------------
 

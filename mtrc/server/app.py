@@ -39,6 +39,8 @@ from starlette.middleware.gzip import GZipMiddleware
 from mtrc.clock import Clock, MonotonicClock
 from mtrc.config import Settings
 from mtrc.errors import MtrcError
+from mtrc.server.drive import RepeatedFailure, drive
+from mtrc.server.ik_worker import HasFileno
 from mtrc.server.recording import Recorder
 from mtrc.server.relay import relay_viewer
 from mtrc.server.session import CLOSE_POLICY, Hub, Limits, RuntimeLike
@@ -61,6 +63,7 @@ class ServedRuntime(RuntimeLike, Protocol):
     def close(self) -> None: ...
     def poll(self, now: float) -> None: ...
     def next_due(self) -> float: ...
+    def answer_signal(self) -> HasFileno | None: ...
 
 
 RuntimeFactory = Callable[[Settings, Clock], ServedRuntime]
@@ -204,7 +207,10 @@ def create_app(
                 viewer_url="/viewer/?hideViserLogo" if viewer is not None else None,
             )
             served.tasks = [
-                asyncio.create_task(_drive(runtime, served.clock), name="mtrc-drive"),
+                asyncio.create_task(
+                    drive(runtime, served.clock, RepeatedFailure("Runtime.poll", _log)),
+                    name="mtrc-drive",
+                ),
                 asyncio.create_task(_broadcast(served), name="mtrc-broadcast"),
             ]
             served.ready = True
@@ -248,7 +254,8 @@ def create_app(
 
     @app.get("/settings.json")
     async def page_settings(request: Request) -> JSONResponse:
-        """The settings the page shows read-only (PROTOCOL has no message for them)."""
+        """The configured settings, read-only, for pages and scripts (an additive extension of
+        PROTOCOL.md; the live speed scale is in ``state.speed_scale``)."""
         if not token_ok(_given_token(request.query_params, request.cookies), served.token):
             return JSONResponse({"error": "pairing token needed"}, status_code=403)
         return JSONResponse(
@@ -357,28 +364,13 @@ async def _run_session(websocket: WebSocket, hub: Hub) -> None:
             await websocket.close(code=close_code, reason=reason)
 
 
-async def _drive(runtime: ServedRuntime, clock: Clock) -> None:
-    """Poll the Runtime whenever it is due; never blocks the loop."""
-    failures = 0
-    while True:
-        try:
-            runtime.poll(clock.now())
-            failures = 0
-        except Exception:
-            failures += 1
-            if failures in (1, 10, 100) or failures % 1000 == 0:
-                _log.exception("Runtime.poll failed (%d times in a row)", failures)
-        delay = runtime.next_due() - clock.now()
-        await asyncio.sleep(min(max(delay, 0.0005), 0.1))
-
-
 async def _broadcast(served: Served) -> None:
     """``state`` to every session and a frame to the 3D view, at ``server.state_hz``."""
     period = 1.0 / served.settings.server.state_hz
     hub, runtime = served.hub, served.runtime
     assert hub is not None and runtime is not None
     names = tuple(getattr(runtime.model, "joint_names", ()))
-    failures = 0
+    failure = RepeatedFailure("state broadcast", _log)
     while True:
         try:
             frame = hub.broadcast()
@@ -395,11 +387,9 @@ async def _broadcast(served: Served) -> None:
                         fields,
                     )
                 )
-            failures = 0
+            failure.passed()
         except Exception:
-            failures += 1
-            if failures in (1, 10, 100) or failures % 1000 == 0:
-                _log.exception("state broadcast failed (%d times in a row)", failures)
+            failure.failed()
         await asyncio.sleep(period)
 
 

@@ -9,8 +9,11 @@ interface (``IKMailbox``):
   its own ``RobotModel`` and ``IKSolver`` once. At most one job is in flight; posting while one
   is in flight puts the new job into the single pending slot, replacing a pending job that was
   not sent yet (latest goal wins, seed Fig. 5.10). ``post``, ``answers`` and ``cancel`` never
-  block: the pipe carries at most one job each way, and answers are read only when
-  ``Connection.poll(0)`` says one is there.
+  block: the pipe carries at most one job each way, answers are read only when
+  ``Connection.poll(0)`` says one is there, and jobs are written into the pipe by a sender
+  thread (``_Sender``): a write that wakes the sleeping worker process can take milliseconds
+  on a virtual machine (the kernel interrupts the worker's core), and the event loop must not
+  wait for it.
 - ``InlineIK``: the same interface solving synchronously in ``post`` (replay and tests), so a
   replay does not depend on how fast the machine is.
 
@@ -23,7 +26,9 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing
+import queue
 import signal
+import threading
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
@@ -35,12 +40,23 @@ from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKErrorCode, IKRequest, IKResponse
 from mtrc.kinematics.solver import IKSolver
 
-__all__ = ["IKAnswer", "IKJob", "IKMailbox", "InlineIK", "Owner", "ProcessIK"]
+__all__ = ["HasFileno", "IKAnswer", "IKJob", "IKMailbox", "InlineIK", "Owner", "ProcessIK"]
 
 _log = logging.getLogger(__name__)
 
 JOIN_TIMEOUT_S: Final = 2.0
 """How long ``close`` waits for the worker process to end before terminating it [s]."""
+
+_Parcel = tuple[Connection, dict[str, Any]]
+"""A job on its way: the pipe to write it into and the job's wire form (``_job_to_wire``)."""
+
+
+class HasFileno(Protocol):
+    """Something with a file descriptor (a pipe's end, a socket)."""
+
+    def fileno(self) -> int:
+        """The file descriptor."""
+        ...
 
 
 class IKMailbox(Protocol):
@@ -69,6 +85,12 @@ class IKMailbox(Protocol):
     @property
     def idle(self) -> bool:
         """True if no job is in flight or pending."""
+        ...
+
+    def answer_signal(self) -> HasFileno | None:
+        """What turns readable when an answer arrives, for an event loop to wait on (then
+        ``answers`` has it); None when answers come from ``post`` itself. It changes when the
+        worker is started again."""
         ...
 
 
@@ -135,6 +157,10 @@ class InlineIK:
         """Always true: every job is answered when posted."""
         return True
 
+    def answer_signal(self) -> HasFileno | None:
+        """None: every answer is there when ``post`` returns."""
+        return None
+
 
 def _job_to_wire(job: IKJob) -> dict[str, Any]:
     return {
@@ -178,6 +204,37 @@ def worker_main(conn: Connection) -> None:
             return
 
 
+class _Sender:
+    """A thread writing jobs into the worker's pipe, in the order they are given (``put``).
+
+    The event loop's thread only queues a job; this thread makes the ``send`` system call
+    (which releases the GIL while the kernel wakes the worker). A write that fails means the
+    worker is gone: the pipe then reads end-of-file, which ``ProcessIK.answers`` handles.
+    """
+
+    def __init__(self) -> None:
+        self._queue: queue.SimpleQueue[_Parcel | None] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, name="mtrc-ik-sender", daemon=True)
+        self._thread.start()
+
+    def put(self, conn: Connection, wire: dict[str, Any]) -> None:
+        """Have ``wire`` written into ``conn`` (returns at once)."""
+        self._queue.put((conn, wire))
+
+    def close(self) -> None:
+        """Write what is queued, then end the thread (waits up to ``JOIN_TIMEOUT_S``)."""
+        self._queue.put(None)
+        self._thread.join(JOIN_TIMEOUT_S)
+
+    def _run(self) -> None:
+        while (parcel := self._queue.get()) is not None:
+            conn, wire = parcel
+            try:
+                conn.send(wire)
+            except (BrokenPipeError, OSError, ValueError):  # ValueError: closed meanwhile
+                _log.debug("the IK worker's pipe is closed; the job is lost with the worker")
+
+
 class ProcessIK:
     """Solves jobs in a worker process behind a one-slot mailbox (module docstring).
 
@@ -198,6 +255,7 @@ class ProcessIK:
         self._in_flight: IKJob | None = None
         self._pending: IKJob | None = None
         self._answers: list[IKAnswer] = []
+        self._sender: _Sender | None = None
         self.restarts = 0
         """How often the worker process died and was started again."""
 
@@ -212,6 +270,8 @@ class ProcessIK:
         process.start()
         child.close()
         self._process, self._conn = process, parent
+        if self._sender is None:
+            self._sender = _Sender()
 
     def post(self, job: IKJob) -> None:
         """Send ``job`` if the worker is free, else make it the pending job (replacing one)."""
@@ -244,9 +304,11 @@ class ProcessIK:
 
     def close(self) -> None:
         """Ask the worker to end, wait up to ``JOIN_TIMEOUT_S``, then terminate it."""
-        conn, process = self._conn, self._process
-        self._conn = self._process = None
+        conn, process, sender = self._conn, self._process, self._sender
+        self._conn = self._process = self._sender = None
         self._in_flight = self._pending = None
+        if sender is not None:
+            sender.close()
         if conn is not None:
             with contextlib.suppress(BrokenPipeError, OSError):
                 conn.send(None)
@@ -263,22 +325,23 @@ class ProcessIK:
         """True if no job is in flight or pending."""
         return self._in_flight is None and self._pending is None
 
+    def answer_signal(self) -> HasFileno | None:
+        """The worker's pipe (readable once an answer has arrived), None before ``start``."""
+        return self._conn
+
     # -- internals -----------------------------------------------------------------------------
 
     def _send(self, job: IKJob) -> None:
-        assert self._conn is not None
+        assert self._conn is not None and self._sender is not None
         self._in_flight = job
-        try:
-            self._conn.send(_job_to_wire(job))
-        except (BrokenPipeError, OSError):
-            self._restart()
+        self._sender.put(self._conn, _job_to_wire(job))
 
     def _receive(self, message: dict[str, Any]) -> None:
         job = self._in_flight
         assert job is not None
         self._in_flight = None
-        if "response" in message:
-            response = IKResponse.model_validate(message["response"])
+        if "response" in message:  # the worker's own ``to_wire``: not validated again
+            response = IKResponse.model_construct(**message["response"])
             self._answers.append(IKAnswer(job, response))
         else:
             self._answers.append(_failed(job, IKErrorCode(message["error_code"])))

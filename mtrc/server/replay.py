@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -33,6 +32,7 @@ from mtrc.config import Settings
 from mtrc.errors import BadMessageError, MtrcError
 from mtrc.kinematics.model import RobotModel
 from mtrc.server.runtime import Runtime, simulated_robot
+from mtrc.server.wire import json_safe
 from mtrc.touch.log import LogEntry, read_touch_log
 
 SIM_RATE_HZ = 100.0
@@ -59,10 +59,6 @@ def read_entries(path: Path) -> list[LogEntry]:
         raise BadMessageError(f"cannot read {path}: {error.strerror}", path=str(path)) from None
 
 
-def _nullable(values: dict[str, float]) -> dict[str, float | None]:
-    return {name: None if math.isnan(v) else v for name, v in values.items()}
-
-
 def record(runtime: Runtime, entry: LogEntry) -> dict[str, Any]:
     """The replay-output record of ``entry`` after it was handled."""
     assert entry.message is not None
@@ -77,9 +73,9 @@ def record(runtime: Runtime, entry: LogEntry) -> dict[str, Any]:
         "amplitudes": runtime.amplitudes(),
         "palm": runtime.palm(),
         "fingertips": runtime.fingertips(),
-        "targets": _nullable(snap.as_dict("target")),
-        "current_targets": _nullable(snap.as_dict("current_target")),
-        "measured": _nullable(snap.as_dict("measured")),
+        "targets": json_safe(snap.as_dict("target")),
+        "current_targets": json_safe(snap.as_dict("current_target")),
+        "measured": json_safe(snap.as_dict("measured")),
     }
 
 

@@ -26,7 +26,8 @@ nothing. Commands that move the robot (``amplitudes``, ``axis`` with a velocity,
 ``arm``, ``plane``) are refused (``RefusedError``) while the robot takes no targets (interlock
 released, joint states not yet received, robot lost). Pointer frames, selections (``synergy``,
 ``mode``) and ``hello`` are always taken: the controls follow the fingers, and their targets
-reach the robot only while it takes them. ``stop`` is always allowed. In detail:
+reach the robot only while it takes them. ``stop`` and ``speed_scale`` are always allowed.
+In detail:
 
 - ``hello``: the touch geometry (size, ``px_per_mm``) for the parser and every control; every
   pointer is lifted. ``control``: the session's business, ignored.
@@ -46,6 +47,13 @@ reach the robot only while it takes them. ``stop`` is always allowed. In detail:
 - ``arm``: a 1 cm tele-op step of the palm target (from the measured palm when there is no
   target) or the home move. ``plane``: moves the fingertip plane (clipped); fingertips in use
   get a new goal.
+- ``speed_scale`` (additive extension of PROTOCOL.md): the AxisManager's live speed scale, from
+  the next tick on (constant moves in progress are clipped to it). A value above the configured
+  ``axes.speed_scale`` (the ceiling) is refused: a page may slow the robot, never speed it past
+  the configuration. Allowed with the interlock released (slowing down is always safe). The
+  scale is server-wide, like the robot: it stays when the controller leaves or another page
+  takes the lease, until a controller changes it or the server restarts. ``state.speed_scale``
+  shows ``{value, max}``.
 
 Synergy data: ``synergies.directory`` (default: the source tree's ``synergies/``). Without it
 the synergy screens do nothing, and say so once per visit: the first ``pointers`` frame in a
@@ -57,7 +65,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
@@ -84,7 +91,8 @@ from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.bridges.settings import BridgeSettings
 from mtrc.robot.sim import SimulatedRobot
-from mtrc.server.ik_worker import IKMailbox, InlineIK, ProcessIK
+from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
+from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
     MODES,
@@ -101,6 +109,7 @@ from mtrc.touch.protocol import (
     ModeMessage,
     Plane,
     Pointers,
+    SpeedScale,
     Stop,
     SynergyMessage,
 )
@@ -242,11 +251,6 @@ def _problem(backend: RobotBackend) -> str | None:
     return problem if isinstance(problem, str) and problem else None
 
 
-def _json_float(value: float) -> float | None:
-    """``value`` for JSON: None for NaN (not yet measured or initialised)."""
-    return None if math.isnan(value) else value
-
-
 # --------------------------------------------------------------------------------------------
 # The Runtime
 
@@ -330,6 +334,12 @@ class Runtime:
 
     # -- time ----------------------------------------------------------------------------------
 
+    def answer_signal(self) -> HasFileno | None:
+        """What turns readable when an IK answer arrives (``IKMailbox.answer_signal``): the
+        server's loop waits on it besides ``next_due``, so that an answer is taken in (``poll``)
+        as soon as it is there. None when IK is inline."""
+        return self._ik.answer_signal()
+
     def next_due(self) -> float:
         """When ``poll`` should be called next [s]: the next tick, the heartbeat deadline or
         the end of a gesture's settle lock, whichever is first."""
@@ -400,8 +410,8 @@ class Runtime:
         self._take_ik_answers()
 
     def _robot_state(self) -> RobotState:
-        snap = self.axes.snapshot()
-        return RobotState.of(snap.measured, snap.target, snap.interlock)
+        measured, targets = self.axes.joint_values()
+        return RobotState(measured, targets, self.axes.interlock_engaged)
 
     def _next_tick(self) -> float:
         assert self._t0 is not None, "the Runtime is not started"
@@ -519,6 +529,8 @@ class Runtime:
             self._arm_message(message)
         elif isinstance(message, Plane):
             self._plane(message.offset)
+        elif isinstance(message, SpeedScale):
+            self._set_speed_scale(message.value)
 
     def _hello(self, message: Hello, now: float) -> None:
         """A new touch geometry: gestures start over on it."""
@@ -613,6 +625,19 @@ class Runtime:
         if self._fingertips.move_plane(offset) and self._mode == "fingertips":
             self._post(self._fingertips.new_goal(self._robot_state()))
 
+    def _set_speed_scale(self, value: float) -> None:
+        """The live speed scale (a fraction of the axes' maximum speeds), at most the
+        configured ``axes.speed_scale``; allowed with the interlock released."""
+        ceiling = self.settings.axes.speed_scale
+        if value > ceiling:
+            raise RefusedError(
+                f"speed scale {value:g} is above this server's axes.speed_scale {ceiling:g}: "
+                "a page may slow the robot, never speed it past the configuration",
+                value=value,
+                max=ceiling,
+            )
+        self.axes.set_speed_scale(value)
+
     def _require_synergies(self) -> None:
         if self._synergy_problem is not None:
             raise RefusedError(self._synergy_problem)
@@ -655,7 +680,9 @@ class Runtime:
         return self._fingertips.records()
 
     def state(self) -> dict[str, Any]:
-        """PROTOCOL.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN)."""
+        """PROTOCOL.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
+        the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
+        ceiling (fractions of the axes' maximum speeds)."""
         snap = self.axes.snapshot()
         return {
             "type": "state",
@@ -666,21 +693,32 @@ class Runtime:
             "mode": self._mode,
             "joints": {
                 "names": list(snap.names),
-                "target": [_json_float(v) for v in snap.target],
-                "current_target": [_json_float(v) for v in snap.current_target],
-                "measured": [_json_float(v) for v in snap.measured],
+                "target": json_safe(snap.target),
+                "current_target": json_safe(snap.current_target),
+                "measured": json_safe(snap.measured),
             },
             "gestures": self.gestures(),
             "amplitudes": self.amplitudes(),
             "palm": self.palm(),
             "fingertips": self.fingertips(),
             "ik": self._ik_status,
+            "speed_scale": {
+                "value": self.axes.speed_scale,
+                "max": self.settings.axes.speed_scale,
+            },
         }
 
     def welcome(self) -> dict[str, Any]:
         """PROTOCOL.md's ``welcome`` fields but ``role`` and ``viewer_url``. ``synergies`` are
         the loaded synergies' names (``g1`` ..; their titles are
-        ``mtrc.control.synergy.SYNERGY_TITLES``), empty without synergy data."""
+        ``mtrc.control.synergy.SYNERGY_TITLES``), empty without synergy data.
+
+        ``max_velocity`` [rad/s] is each axis's speed limit at the configured
+        ``axes.speed_scale`` (the ceiling), as before the live speed scale existed: it does not
+        follow ``speed_scale`` messages, so every page gets the same number whenever it
+        connects (``state.speed_scale`` shows the live scale). A page's constant-speed moves
+        are fractions of it, clipped by the server to the live limit."""
+        ceiling = self.settings.axes.speed_scale
         return {
             "type": "welcome",
             "v": PROTOCOL_VERSION,
@@ -690,7 +728,7 @@ class Runtime:
                     "group": spec.group,
                     "lower": spec.lower,
                     "upper": spec.upper,
-                    "max_velocity": self.axes.max_speed(spec.name),
+                    "max_velocity": spec.max_velocity * ceiling,
                     "controllable": spec.controllable,
                 }
                 for spec in self.axes.specs

@@ -1,4 +1,6 @@
-"""JSON for server frames: compact, always valid JSON (no NaN), numpy values accepted.
+"""JSON for server frames: compact, always valid JSON (no NaN), numpy values accepted; and
+``json_safe``, the one place where a NaN becomes a JSON ``null`` (``state``, the replay output,
+the benchmark reports).
 
 A ``state`` is encoded once per broadcast and completed per client with its ``role`` and
 ``ack_t`` (``StateFrame``), so that many clients cost one encoding.
@@ -24,16 +26,19 @@ def _default(value: Any) -> Any:
     raise TypeError(f"cannot encode {type(value).__name__} as JSON")
 
 
-def _finite(value: Any) -> Any:
-    """``value`` with every non-finite float replaced by None (JSON has no NaN)."""
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
+def json_safe(value: Any) -> Any:
+    """``value`` for JSON: every non-finite float (NaN: not known yet) replaced by None, numpy
+    arrays and scalars as lists and floats, tuples as lists."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
     if isinstance(value, np.ndarray):
-        return _finite(value.tolist())
+        return json_safe(value.tolist())
     if isinstance(value, Mapping):
-        return {key: _finite(item) for key, item in value.items()}
+        return {key: json_safe(item) for key, item in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(item) for item in value]
+        return [json_safe(item) for item in value]
     return value
 
 
@@ -42,7 +47,7 @@ def dumps(obj: Any) -> str:
     try:
         return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=_default)
     except ValueError:
-        return json.dumps(_finite(obj), separators=(",", ":"), allow_nan=False, default=_default)
+        return json.dumps(json_safe(obj), separators=(",", ":"), allow_nan=False, default=_default)
 
 
 class StateFrame:

@@ -12,6 +12,10 @@ where it could be read, else None. A touch log's ``rt`` field belongs to the log
 (``mtrc.touch.log``), not to the wire: a live frame carrying ``rt`` is refused like any other
 unknown field.
 
+Additive extensions, proposed for PROTOCOL.md (old clients and logs stay valid): the client
+message ``speed_scale`` (``SpeedScale``) and the ``state`` field ``speed_scale``
+(``SpeedScaleState``).
+
 Server messages (``welcome``, ``state``, ``error``) are models too; the server serialises them
 with ``dump_server_message`` (compact JSON) and builds error frames with ``error_frame``.
 """
@@ -329,6 +333,17 @@ class Plane(ClientMessageBase):
     offset: Offset
 
 
+class SpeedScale(ClientMessageBase):
+    """Change the live speed scale (an additive extension of PROTOCOL.md): every axis's maximum
+    speed becomes ``max_velocity * value`` [rad/s]. ``0 < value <= 1``; the server refuses a
+    value above its configured ``axes.speed_scale`` (a page may slow the robot, never speed it
+    past the configuration). Controller only; allowed with the interlock released."""
+
+    type: Literal["speed_scale"] = "speed_scale"
+    value: Annotated[float, Strict(), Field(allow_inf_nan=False, gt=0.0, le=1.0)]
+    """The new speed scale, a fraction of every axis's maximum speed (0 < s <= 1)."""
+
+
 ClientMessage: TypeAlias = Annotated[
     Hello
     | Control
@@ -342,7 +357,8 @@ ClientMessage: TypeAlias = Annotated[
     | Stop
     | AllZero
     | Arm
-    | Plane,
+    | Plane
+    | SpeedScale,
     Field(discriminator="type"),
 ]
 """Any client message, discriminated on ``type``."""
@@ -363,9 +379,11 @@ CLIENT_MESSAGE_TYPES: Final[dict[str, type[ClientMessageBase]]] = {
         AllZero,
         Arm,
         Plane,
+        SpeedScale,
     )
 }
-"""Each client message ``type`` and its model, in PROTOCOL.md's order."""
+"""Each client message ``type`` and its model, in PROTOCOL.md's order (then the additive
+extensions: ``speed_scale``)."""
 
 CLIENT_MESSAGE_ADAPTER: Final[TypeAdapter[ClientMessage]] = TypeAdapter(ClientMessage)
 
@@ -440,6 +458,14 @@ class IkStatus(_ServerModel):
     error_code: int
 
 
+class SpeedScaleState(_ServerModel):
+    """The live speed scale (additive extension): ``value`` now, ``max`` the configured
+    ``axes.speed_scale`` that no page may exceed; both fractions of the axes' maximum speeds."""
+
+    value: float
+    max: float
+
+
 class State(_ServerModel):
     """The server's periodic state (<= 30 Hz)."""
 
@@ -459,6 +485,8 @@ class State(_ServerModel):
     palm: tuple[float, float, float] | None
     fingertips: list[FingertipRecord]
     ik: IkStatus | None
+    speed_scale: SpeedScaleState
+    """The live speed scale and its ceiling (additive extension of PROTOCOL.md)."""
 
 
 class ErrorFrame(_ServerModel):
@@ -646,6 +674,8 @@ def _explain(item: ErrorDetails, fields: Mapping[str, Any]) -> str:
     if kind == "extra_forbidden":
         names = sorted(fields, key=lambda name: (name != "type", name != "t"))
         return f"is not a field of this message (fields: {', '.join(names)})"
+    if kind == "greater_than":
+        return f"must be > {ctx.get('gt')}{got}"
     if kind == "greater_than_equal":
         return f"must be >= {ctx.get('ge')}{got}"
     if kind == "less_than_equal":
