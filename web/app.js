@@ -7,6 +7,7 @@ import { loadPxPerMm, setupCalibration } from "./calibration.js";
 import { Connection } from "./connection.js";
 import { InterlockButton } from "./interlock.js";
 import { Overlay } from "./overlay.js";
+import { SpeedControl } from "./speed.js";
 import { Touchpad } from "./touchpad.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -41,6 +42,7 @@ const touchpad = new Touchpad(touchpadEl, (events) => send({ type: "pointers", e
 const overlay = new Overlay($("#overlay"));
 const interlock = new InterlockButton($("#interlock"), send);
 const axes = new AxesScreen($("#axes-grid"), send, () => Number($("#jog").value) / 100);
+const speed = new SpeedControl($("#speed-scale"), $("#speed-value"), (message) => command(message));
 
 /** Send a message only the controller may send, or explain why not. */
 function command(message) {
@@ -159,32 +161,64 @@ new ResizeObserver(() => {
   viewerFrame.style.transform = scale === 1 ? "" : `scale(${scale})`;
 }).observe(viewerPanel);
 
-$("#btn-fullscreen").addEventListener("click", () => {
+// Full screen (on the Full button: browsers allow it only on a user gesture) also keeps the
+// screen awake; the button shows whether the page is in full screen.
+const fullscreenButton = $("#btn-fullscreen");
+fullscreenButton.addEventListener("click", () => {
   const el = document.documentElement;
-  if (document.fullscreenElement) document.exitFullscreen();
-  else if (el.requestFullscreen) el.requestFullscreen().catch(() => showMessage("Full screen is not allowed here."));
+  keepAwake();
+  if (document.fullscreenElement || document.webkitFullscreenElement) {
+    (document.exitFullscreen || document.webkitExitFullscreen).call(document);
+  } else if (el.requestFullscreen) el.requestFullscreen().catch(() => showMessage("Full screen is not allowed here."));
   else if (el.webkitRequestFullscreen) el.webkitRequestFullscreen();
   else showMessage("This browser has no full screen for pages (add it to the home screen).");
 });
+for (const name of ["fullscreenchange", "webkitfullscreenchange"]) {
+  document.addEventListener(name, () => {
+    const on = Boolean(document.fullscreenElement || document.webkitFullscreenElement);
+    fullscreenButton.setAttribute("aria-pressed", String(on));
+  });
+}
 
 setupCalibration($("#calibrate-dialog"), $("#btn-calibrate"), (value) => {
   pxPerMm = value;
   conn.hello();
 });
 
-// Wake lock (secure pages only): asked for when the interlock is first held, and again
-// whenever the page becomes visible.
+// Screen wake lock (secure pages only: https, or http://localhost / 127.0.0.1): asked for on a
+// user gesture (the interlock's press, the Full button), and again whenever the page becomes
+// visible once it was asked for (browsers release it while the page is hidden). Its state is
+// the status line's data-wake-lock: "off" (never asked for), "pending", "held", "released"
+// (let go by the browser), "refused" (the browser said no) or "unavailable" (no Wake Lock API
+// here); the status line says "screen may sleep" when it was asked for and is not held.
 let wakeLock = null;
+let wakeWanted = false;
+let wakeState = "off";
+function setWake(state) {
+  wakeState = state;
+  $("#status").dataset.wakeLock = state;
+  renderStatus();
+}
 async function keepAwake() {
-  if (!("wakeLock" in navigator) || document.hidden || wakeLock) return;
+  wakeWanted = true;
+  if (!("wakeLock" in navigator)) { setWake("unavailable"); return; }
+  if (document.hidden || wakeLock || wakeState === "pending") return;
+  setWake("pending");
   try {
-    wakeLock = await navigator.wakeLock.request("screen");
-    wakeLock.addEventListener("release", () => { wakeLock = null; });
-  } catch { /* not allowed */ }
+    const sentinel = await navigator.wakeLock.request("screen");
+    wakeLock = sentinel;
+    sentinel.addEventListener("release", () => {
+      if (wakeLock === sentinel) wakeLock = null;
+      setWake("released");
+    });
+    setWake("held");
+  } catch {
+    setWake("refused");
+  }
 }
 $("#interlock").addEventListener("engage", keepAwake);
 document.addEventListener("visibilitychange", () => {
-  if (document.hidden) { touchpad.cancelAll(); axes.stopMoving(); } else keepAwake();
+  if (document.hidden) { touchpad.cancelAll(); axes.stopMoving(); } else if (wakeWanted) keepAwake();
 });
 $("#interlock").addEventListener("pointerup", () => axes.stopMoving());
 
@@ -206,6 +240,7 @@ conn.addEventListener("role", () => {
   const controller = conn.role === "controller";
   controlButton.setAttribute("aria-pressed", String(controller));
   controlButton.textContent = controller ? "Release" : "Control";
+  speed.setEnabled(controller);
   if (controller) {
     controlRetries = 0;
     send({ type: "mode", mode });
@@ -217,7 +252,9 @@ conn.addEventListener("role", () => {
 });
 
 conn.addEventListener("state", (e) => {
+  const before = lastState;
   lastState = e.detail;
+  if (!before || before.interlock !== lastState.interlock || before.robot !== lastState.robot) renderStatus();
   const amps = lastState.amplitudes || [];
   for (const span of document.querySelectorAll("[data-amp]")) {
     const v = amps[Number(span.dataset.amp)];
@@ -226,10 +263,10 @@ conn.addEventListener("state", (e) => {
   const palm = lastState.palm;
   $("#palm-readout").textContent = palm ? palm.map((v) => `${(v * 100).toFixed(1)}`).join(", ") + " cm" : "–";
   if (mode === "axes") axes.update(lastState.joints);
-  if (touchpad.down.size === 0) {
-    const keep = new Set((lastState.fingertips || []).map((f) => f.pointer));
-    touchpad.forgetLifted(keep);
-  }
+  speed.update(lastState.speed_scale);
+  const tips = lastState.fingertips || [];
+  overlay.track(tips);
+  if (touchpad.down.size === 0) touchpad.forgetLifted(new Set(tips.map((f) => overlay.pointerOf(f))));
 });
 
 let controlRetries = 0;
@@ -266,6 +303,7 @@ function renderStatus() {
     }
     if (conn.latencyMs !== null) parts.push(`${conn.latencyMs.toFixed(0)} ms`);
   }
+  if (wakeWanted && wakeState !== "held" && wakeState !== "pending") parts.push("screen may sleep");
   el.textContent = parts.join(" · ");
   el.classList.toggle("bad", bad);
   el.classList.toggle("ok", !bad && conn.role === "controller");
@@ -282,11 +320,6 @@ function frame(now) {
   requestAnimationFrame(frame);
 }
 
-fetch(`settings.json?token=${encodeURIComponent(token)}`)
-  .then((r) => (r.ok ? r.json() : null))
-  .then((s) => { if (s) $("#speed-scale").textContent = `${s.axes.speed_scale} × max (server)`; })
-  .catch(() => {});
-
 setMode(mode, false);
 conn.open();
 requestAnimationFrame(frame);
@@ -298,4 +331,5 @@ window.mtrc = {
   get mode() { return mode; },
   get latencyMs() { return conn.latencyMs; },
   get connection() { return conn.state; },
+  get wakeLock() { return wakeState; },
 };

@@ -3,7 +3,9 @@
 // small black circle joined to its pointers by black lines, an orange circle of the gesture's
 // size, a yellow line in the direction of its orientation, and its values (px, rad) in text;
 // fingertip screen: each finger with its link name, screen [px] and world [cm] coordinates,
-// filled while present, hollow when lifted.
+// filled while present, hollow when lifted. The server reports a lifted fingertip without its
+// pointer, so the overlay remembers which pointer each fingertip link had (`track`) and draws
+// the hollow circle where that pointer was lifted.
 
 const POINTER_R = 26;
 
@@ -13,6 +15,22 @@ export class Overlay {
     this.ctx = canvas.getContext("2d");
     this.w = 0;
     this.h = 0;
+    this.tipPointers = new Map(); // fingertip link -> the pointer id it had while present
+  }
+
+  /** Follow a state's fingertips: remember each link's pointer; forget removed links. */
+  track(tips) {
+    const links = new Set();
+    for (const tip of tips) {
+      links.add(tip.link);
+      if (tip.pointer != null) this.tipPointers.set(tip.link, tip.pointer);
+    }
+    for (const link of this.tipPointers.keys()) if (!links.has(link)) this.tipPointers.delete(link);
+  }
+
+  /** The pointer id of a fingertip: its own, or (lifted) the one it had while present. */
+  pointerOf(tip) {
+    return tip.pointer != null ? tip.pointer : this.tipPointers.get(tip.link);
   }
 
   _fit() {
@@ -125,7 +143,8 @@ export class Overlay {
 
   _fingertips(tips, pointers) {
     for (const tip of tips) {
-      const p = tip.pointer == null ? null : pointers.get(tip.pointer);
+      const id = this.pointerOf(tip);
+      const p = id == null ? null : pointers.get(id);
       if (!p) continue;
       if (tip.present) this._pointer(p, "#e0302a", true);
       else this._pointer(p, "#000", false);

@@ -8,7 +8,8 @@ Each scenario below synthesises one session as a live server would have recorded
 server's receive time ``rt`` [ms] (a few ms later, with a small deterministic jitter), pointer
 frames at 60-120 Hz while fingers move, heartbeats every 50 ms while the interlock is held. The
 goldens ``NAME.replay.jsonl`` are the output of ``mtrc replay NAME.jsonl --config replay.toml``
-(synthetic synergy data, ``synergies/``, written by ``synthetic_synergies.py``).
+(synthetic synergy data, ``synergies/``, written by ``synthetic_synergies.py``), or with
+``--config NAME.toml`` where that file exists (its header line names it as ``config``).
 ``malformed.jsonl`` has no golden: replaying it must fail naming its line 4.
 """
 
@@ -43,6 +44,7 @@ class Session:
 
     geometry: dict[str, float]
     with_rt: bool = True
+    config: str | None = None
     t: float = 1000.0
     lines: list[dict[str, Any]] = field(default_factory=list)
     engaged: bool = False
@@ -52,7 +54,10 @@ class Session:
     _last_rt: float = 0.0
 
     def __post_init__(self) -> None:
-        self.lines.append({"type": "log", "v": 1, "generator": "tests/logs/make_logs.py"})
+        header: dict[str, Any] = {"type": "log", "v": 1, "generator": "tests/logs/make_logs.py"}
+        if self.config is not None:
+            header["config"] = self.config
+        self.lines.append(header)
         self.send("hello", v=1, client_id="golden-log", **self.geometry)
 
     # -- low level -----------------------------------------------------------------------------
@@ -355,6 +360,23 @@ def plane_fingertips() -> Session:
     return s
 
 
+def speed_scale() -> Session:
+    """The live speed scale under a ceiling of 0.8 (``speed_scale.toml``): an arm joint's
+    constant-speed move slows to a quarter when the scale goes from 0.8 to 0.2 mid-move; 0.9,
+    above the ceiling, is refused and changes nothing; back at 0.8, All Zero's move slows down
+    the same way when the scale is lowered again (with the interlock released, too)."""
+    s = Session(ANDROID, config="speed_scale.toml")
+    s.wait(20).send("mode", mode="axes").wait(30).interlock(True).wait(50)
+    s.send("axis", joint="lwr_arm_0_joint", velocity=-10.0).wait(400)  # -v_max * 0.8
+    s.send("speed_scale", value=0.2).wait(400)
+    s.send("speed_scale", value=0.9).wait(200)  # refused: above the ceiling
+    s.send("axis", joint="lwr_arm_0_joint", velocity=0.0).wait(100)
+    s.send("speed_scale", value=0.8).wait(50).send("all_zero", confirm=True).wait(300)
+    s.send("speed_scale", value=0.2).wait(400)
+    s.interlock(False).wait(50).send("speed_scale", value=0.1).wait(50)
+    return s
+
+
 def malformed() -> Session:
     """A log whose line 4 is a pointers frame with a string coordinate."""
     s = Session(SEED_TABLET)
@@ -376,18 +398,26 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "all_zero": all_zero,
     "arm_teleop": arm_teleop,
     "plane_fingertips": plane_fingertips,
+    "speed_scale": speed_scale,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})
 
 
+def config_for(log: Path) -> Path:
+    """The replay config of ``log``: ``NAME.toml`` beside it if there is one, else
+    ``replay.toml``."""
+    own = log.with_suffix(".toml")
+    return own if own.exists() else CONFIG
+
+
 def golden_text(log: Path) -> str:
-    """The replay output of ``log`` with ``replay.toml``."""
+    """The replay output of ``log`` with its config (``config_for``)."""
     from mtrc.config import load_settings
     from mtrc.server.replay import replay
 
     out = io.StringIO()
-    replay(log, load_settings(CONFIG), out)
+    replay(log, load_settings(config_for(log)), out)
     return out.getvalue()
 
 

@@ -38,13 +38,20 @@ def model() -> RobotModel:
     return RobotModel.build()
 
 
+def config_for(log: Path) -> Path:
+    """A log's replay config: ``NAME.toml`` beside it if there is one, else ``replay.toml``."""
+    own = log.with_suffix(".toml")
+    return own if own.exists() else CONFIG
+
+
 @pytest.fixture(scope="module")
 def outputs(model: RobotModel) -> dict[str, list[Record]]:
-    """Every golden log replayed once (the replays are shared by the tests below)."""
-    settings = load_settings(CONFIG)
+    """Every golden log replayed once with its config (the replays are shared by the tests
+    below)."""
     return {
         log.stem: [
-            json.loads(json.dumps(r)) for r in replay_records(read_entries(log), settings, model)
+            json.loads(json.dumps(r))
+            for r in replay_records(read_entries(log), load_settings(config_for(log)), model)
         ]
         for log in GOLDEN
     }
@@ -364,6 +371,46 @@ def test_plane_moves_the_fingertip_goals_and_is_clipped(
     before = records[records.index(clipped) - 1]["fingertips"][0]["world"]
     moved = clipped["fingertips"][0]["world"][1] - before[1]
     assert 0.0 < moved < 0.5
+
+
+def _speed(records: list[Record], joint: str, start_ms: float, end_ms: float) -> float:
+    """How fast ``joint``'s current target moved between the first and the last record in
+    [start_ms, end_ms] [rad/s]."""
+    window = [r for r in records if start_ms <= r["t"] <= end_ms]
+    first, last = window[0], window[-1]
+    moved = abs(last["current_targets"][joint] - first["current_targets"][joint])
+    return moved / ((last["t"] - first["t"]) / 1000.0)
+
+
+def test_speed_scale_slows_the_robot_and_keeps_under_its_ceiling(
+    model: RobotModel, outputs: dict[str, list[Record]]
+) -> None:
+    """Live speed scale under the ceiling 0.8 of ``speed_scale.toml``: lowered to 0.2 mid-move,
+    the arm joint's constant-speed move goes on at a quarter of its speed; 0.9, above the
+    ceiling, is refused (the joint stays slow); back at 0.8, All Zero's move is as fast as
+    allowed, and slows to a quarter again when the scale is lowered; with the interlock
+    released a new scale moves nothing."""
+    records = outputs["speed_scale"]
+    joint = "lwr_arm_0_joint"
+    v_max = float(model.max_velocity[model.joint_names.index(joint)])
+    axis_start, axis_end = _by_type(records, "axis")
+    lowered, refused, _restored, lowered_again, unlocked = _by_type(records, "speed_scale")
+    fast = _speed(records, joint, axis_start["t"] + 50, lowered["t"])
+    slow = _speed(records, joint, lowered["t"] + 50, refused["t"])
+    still_slow = _speed(records, joint, refused["t"] + 50, axis_end["t"])
+    assert fast == pytest.approx(0.8 * v_max, rel=0.05)
+    assert slow == pytest.approx(0.2 * v_max, rel=0.1)
+    assert still_slow == pytest.approx(0.2 * v_max, rel=0.15)
+    zero = _by_type(records, "all_zero")[0]
+    assert zero["targets"][joint] == 0.0
+    assert _speed(records, joint, zero["t"] + 50, lowered_again["t"]) == pytest.approx(
+        0.8 * v_max, rel=0.05
+    )
+    assert _speed(
+        records, joint, lowered_again["t"] + 50, lowered_again["t"] + 300
+    ) == pytest.approx(0.2 * v_max, rel=0.15)
+    assert unlocked["interlock"] is False
+    assert unlocked["targets"] == records[records.index(unlocked) - 1]["targets"]
 
 
 def test_malformed_log_exits_2_naming_the_line(

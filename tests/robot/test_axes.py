@@ -193,6 +193,56 @@ def test_speed_scale_halves_the_speed() -> None:
     assert half.max_speed("lwr_arm_0_joint") == pytest.approx(0.95)
 
 
+def test_set_speed_scale_slows_a_move_in_progress_from_the_next_tick() -> None:
+    """Lowering the speed scale live mid-move shrinks every later tick's step to
+    v_max * s / f; the target stays, and the move still arrives."""
+    manager = ready()
+    manager.set_targets({"lwr_arm_0_joint": 1.5, "FFJ3": 1.5})
+    manager.tick()
+    assert current(manager)["lwr_arm_0_joint"] == pytest.approx(0.1 + 0.019)
+    manager.set_speed_scale(0.25)
+    before = current(manager)
+    manager.tick()
+    assert current(manager)["lwr_arm_0_joint"] - before["lwr_arm_0_joint"] == pytest.approx(
+        1.9 * 0.25 / RATE
+    )
+    assert current(manager)["FFJ3"] - before["FFJ3"] == pytest.approx(2.0 * 0.25 / RATE)
+    assert target(manager)["lwr_arm_0_joint"] == 1.5
+    assert manager.speed_scale == 0.25
+    assert manager.max_speed("FFJ3") == pytest.approx(0.5)
+    for _ in range(400):
+        manager.tick()
+    assert current(manager)["lwr_arm_0_joint"] == 1.5
+
+
+def test_set_speed_scale_clips_a_constant_move_and_works_without_the_interlock() -> None:
+    """A constant-speed move in progress is clipped to the new, lower maximum speed (raising
+    the scale again does not speed it up); changing the scale is allowed while locked and
+    changes no target; a scale outside (0, 1] is refused and changes nothing."""
+    manager = ready()
+    manager.start_moving("lwr_arm_1_joint", -10.0)  # clipped to -0.7 rad/s
+    manager.tick()
+    changes: list[AxesSnapshot] = []
+    manager.subscribe(changes.append)
+    manager.set_speed_scale(0.5)
+    assert changes, "observers were not told that the move slowed down"
+    before = current(manager)["lwr_arm_1_joint"]
+    manager.tick()
+    assert current(manager)["lwr_arm_1_joint"] - before == pytest.approx(-0.35 / RATE)
+    manager.set_speed_scale(1.0)
+    before = current(manager)["lwr_arm_1_joint"]
+    manager.tick()
+    assert current(manager)["lwr_arm_1_joint"] - before == pytest.approx(-0.35 / RATE)
+    locked = ready(engaged=False)
+    held = target(locked)
+    locked.set_speed_scale(0.1)
+    assert locked.speed_scale == 0.1 and target(locked) == held
+    for bad in (0.0, -0.1, 1.5, math.nan, math.inf):
+        with pytest.raises(BadMessageError):
+            locked.set_speed_scale(bad)
+        assert locked.speed_scale == 0.1
+
+
 # ---- constant-speed moves ----------------------------------------------------------------
 
 
@@ -523,11 +573,16 @@ controllable = st.sampled_from(tuple(s.name for s in SM_SPECS if s.controllable)
 
 
 class AxisManagerMachine(RuleBasedStateMachine):
-    """Arbitrary sequences of samples, targets, moves, interlock toggles, stops and losses."""
+    """Arbitrary sequences of samples, targets, moves, interlock toggles, stops, losses and
+    live speed-scale changes."""
 
     def __init__(self) -> None:
         super().__init__()
         self.m = AxisManager(SM_SPECS, SM_RATE, speed_scale=SM_SCALE, init_samples=3)
+
+    def step(self, name: str) -> float:
+        """The largest step of axis ``name`` per tick at the live speed scale [rad]."""
+        return SM_STEP[name] * self.m.speed_scale / SM_SCALE
 
     @initialize(
         pose=st.lists(st.floats(-1.2, 2.2), min_size=4, max_size=4),
@@ -571,7 +626,7 @@ class AxisManagerMachine(RuleBasedStateMachine):
     def start_moving(self, name: str, velocity: float) -> None:
         try:
             used = self.m.start_moving(name, velocity)
-            assert abs(used) <= SM_STEP[name] * SM_RATE
+            assert abs(used) <= self.step(name) * SM_RATE + 1e-12
         except RefusedError:
             pass
 
@@ -582,6 +637,12 @@ class AxisManagerMachine(RuleBasedStateMachine):
     @rule()
     def stop(self) -> None:
         self.m.stop()
+
+    @rule(scale=st.floats(0.01, 1.0))
+    def speed_scale(self, scale: float) -> None:
+        before = self.m.snapshot()
+        self.m.set_speed_scale(scale)
+        assert self.m.snapshot() == before  # no target moves by a scale change
 
     @rule(confirm=st.booleans())
     def all_zero(self, confirm: bool) -> None:
@@ -606,7 +667,7 @@ class AxisManagerMachine(RuleBasedStateMachine):
             for name, c0, c1 in zip(
                 SM_NAMES, before.current_target, after.current_target, strict=True
             ):
-                assert abs(c1 - c0) <= SM_STEP[name] + 1e-12, name
+                assert abs(c1 - c0) <= self.step(name) + 1e-12, name
             if not after.interlock:
                 assert after == before and not result.moved
             flat = {**result.commands["arm"], **result.commands["hand"]}
@@ -633,7 +694,23 @@ AxisManagerMachine.TestCase.settings = settings(
 )
 test_axis_manager_rate_limit_and_limits_hold_for_any_sequence = AxisManagerMachine.TestCase
 test_axis_manager_rate_limit_and_limits_hold_for_any_sequence.__doc__ = (
-    "For any sequence of samples, targets, moves, interlock toggles, stops and losses, a tick "
-    "never moves a current target more than v_max * speed_scale / f, nothing leaves its limits, "
-    "and nothing moves while locked."
+    "For any sequence of samples, targets, moves, interlock toggles, stops, losses and speed "
+    "scale changes, a tick never moves a current target more than v_max * speed_scale / f (the "
+    "live scale), nothing leaves its limits, and nothing moves while locked."
 )
+
+
+def test_joint_values_are_copies_of_measured_and_targets() -> None:
+    """The controls' view (measured, targets) is NaN before the first samples, then the
+    snapshot's values; changing the copies changes nothing in the manager."""
+    fresh = AxisManager(SPECS, RATE, init_samples=20)
+    measured, targets = fresh.joint_values()
+    assert np.isnan(measured).all() and np.isnan(targets).all()
+    manager = ready()
+    manager.set_targets({SPECS[0].name: 0.3})
+    measured, targets = manager.joint_values()
+    snap = manager.snapshot()
+    assert measured.tolist() == list(snap.measured)
+    assert targets.tolist() == list(snap.target)
+    measured[:] = targets[:] = 9.0
+    assert manager.snapshot() == snap

@@ -263,3 +263,24 @@ def test_an_observers_hello_concerns_only_itself(client: TestClient) -> None:
     assert after["role"] == "observer"
     assert targets(after) == targets(before)
     assert not after["interlock"]
+
+
+def test_speed_scale_from_the_controller_only(client: TestClient) -> None:
+    """The controller's `speed_scale` changes `state.speed_scale` for every page (the
+    configured maximum stays); an observer's is answered with a `not_controller` error frame
+    and changes nothing; a value above the maximum is refused."""
+    with client.websocket_connect(ws_url()) as owner, client.websocket_connect(ws_url()) as other:
+        controller, observer = Talk(owner), Talk(other)
+        assert controller.control()["speed_scale"] == {"value": 1.0, "max": 1.0}
+        controller.send({"type": "speed_scale", "value": 0.3})
+        seen = observer.state_where(lambda s: s["speed_scale"]["value"] == 0.3)
+        assert seen["speed_scale"] == {"value": 0.3, "max": 1.0}
+        observer.send({"type": "speed_scale", "value": 0.05})
+        error = observer.error()
+        assert (error["code"], error["ref"]) == ("not_controller", "speed_scale")
+        assert observer.fresh_state()["speed_scale"]["value"] == 0.3
+        assert controller.fresh_state()["speed_scale"]["value"] == 0.3
+        controller.send({"type": "speed_scale", "value": 1.5})
+        error = controller.error()
+        assert (error["code"], error["ref"]) == ("bad_message", "speed_scale")
+        assert controller.fresh_state()["speed_scale"]["value"] == 0.3

@@ -323,6 +323,82 @@ def test_a_refused_message_changes_nothing(page: Page) -> None:
 
 
 # --------------------------------------------------------------------------------------------
+# the live speed scale (additive extension of PROTOCOL.md)
+
+
+def _speed(page: Page, joint: str, seconds: float) -> float:
+    """How fast ``joint``'s current target moves over the next ``seconds`` [rad/s]."""
+    start = page.joints("current_target")[joint]
+    page.wait(seconds)
+    return abs(page.joints("current_target")[joint] - start) / seconds
+
+
+def test_speed_scale_slows_a_move_in_progress(page: Page) -> None:
+    """Lowering the speed scale mid-move slows the joints from the next tick on: All Zero's
+    arm move and a constant-speed finger move both go at the new fraction of their maximum
+    speed; ``state.speed_scale`` shows the new value under the configured maximum."""
+    page.send("mode", mode="axes")
+    page.engage()
+    specs = {spec.name: spec for spec in page.runtime.axes.specs}
+    page.send("all_zero", confirm=True)
+    start, goal = page.joints("current_target"), page.joints()
+    arm = max(ARM_JOINTS, key=lambda name: abs(goal[name] - start[name]))
+    assert abs(goal[arm] - start[arm]) > 0.2, "All Zero should move an arm joint far"
+    fast = _speed(page, arm, 0.05)
+    assert fast == pytest.approx(specs[arm].max_velocity, rel=0.25)
+    page.send("speed_scale", value=0.25)
+    assert page.runtime.state()["speed_scale"] == {"value": 0.25, "max": 1.0}
+    slow = _speed(page, arm, 0.1)
+    assert slow == pytest.approx(0.25 * specs[arm].max_velocity, rel=0.15)
+    page.send("axis", joint="FFJ3", velocity=10.0)  # as fast as allowed
+    assert _speed(page, "FFJ3", 0.1) == pytest.approx(0.25 * specs["FFJ3"].max_velocity, rel=0.15)
+
+
+def test_speed_scale_above_the_configured_ceiling_is_refused(model: RobotModel) -> None:
+    """With ``axes.speed_scale = 0.5`` a page may go down to any fraction but not above 0.5:
+    0.8 is refused with a sentence naming both numbers and changes nothing; 0.5 itself is
+    accepted."""
+    p = Page(model, **{"axes.speed_scale": 0.5})
+    p.send("hello", **{k: v for k, v in HELLO.items() if k != "type"})
+    p.at(0.3)
+    p.engage()
+    p.send("speed_scale", value=0.2)
+    before = _visible(p)
+    with pytest.raises(RefusedError) as refused:
+        p.send("speed_scale", value=0.8)
+    assert "0.8" in refused.value.detail and "0.5" in refused.value.detail
+    assert _visible(p) == before
+    assert p.runtime.state()["speed_scale"] == {"value": 0.2, "max": 0.5}
+    assert p.runtime.axes.max_speed("FFJ3") == pytest.approx(
+        0.2 * p.runtime.axes.specs[ALL_JOINTS.index("FFJ3")].max_velocity
+    )
+    p.send("speed_scale", value=0.5)
+    assert p.runtime.state()["speed_scale"] == {"value": 0.5, "max": 0.5}
+    p.runtime.close()
+
+
+def test_speed_scale_works_without_the_interlock_and_outlives_the_controller(
+    page: Page,
+) -> None:
+    """The scale may be lowered with the interlock released (nothing moves); it stays when
+    the controller's socket closes (server-wide, like the robot), so the next move is slow;
+    ``welcome`` keeps reporting the configured maximum speeds."""
+    welcome = page.runtime.welcome()
+    before = page.joints()
+    page.send("speed_scale", value=0.1)
+    assert page.joints() == before and not page.runtime.interlock
+    page.runtime.controller_lost(page.clock.now())
+    state = page.runtime.state()
+    assert state["speed_scale"] == {"value": 0.1, "max": 1.0}
+    State.model_validate({**state, "role": "observer", "ack_t": None})
+    assert page.runtime.welcome() == welcome
+    page.engage()
+    page.send("axis", joint="MFJ3", velocity=10.0)
+    max_velocity = page.runtime.axes.specs[ALL_JOINTS.index("MFJ3")].max_velocity
+    assert _speed(page, "MFJ3", 0.1) == pytest.approx(0.1 * max_velocity, rel=0.15)
+
+
+# --------------------------------------------------------------------------------------------
 # arm and fingertips
 
 

@@ -25,6 +25,8 @@ from mtrc.touch.protocol import (
     JointsState,
     PointerEvent,
     Pointers,
+    SpeedScale,
+    SpeedScaleState,
     State,
     Welcome,
     dump_client_message,
@@ -58,6 +60,7 @@ VALID: dict[str, dict[str, Any]] = {
     "all_zero": {"type": "all_zero", "t": 10, "confirm": True},
     "arm": {"type": "arm", "t": 11, "step": [0.01, 0, -0.01]},
     "plane": {"type": "plane", "t": 12, "offset": [0, 0.05, 0]},
+    "speed_scale": {"type": "speed_scale", "t": 13, "value": 0.25},
 }
 
 
@@ -188,6 +191,10 @@ def test_hello_round_trips(
         ({"type": "arm", "t": 0, "home": False}, "arm.home", "must be true"),
         (with_("plane", offset=[0, 0, 0, 0]), "plane.offset", "3 numbers"),
         (with_("plane", offset=[0, 2, 0]), "plane.offset[1]", "<= 1"),
+        (with_("speed_scale", value=0), "speed_scale.value", "> 0"),
+        (with_("speed_scale", value=-0.5), "speed_scale.value", "> 0"),
+        (with_("speed_scale", value=1.01), "speed_scale.value", "<= 1"),
+        (with_("speed_scale", value=None), "speed_scale.value", "missing"),
         (with_("control", take="yes"), "control.take", "true or false"),
         (with_("interlock", engaged=1), "interlock.engaged", "true or false"),
         (
@@ -278,12 +285,32 @@ def test_non_finite_numbers_are_rejected(token: str) -> None:
             "pointers.events[0].id",
         ),
         (with_("axis", velocity="0.5"), "axis.velocity"),
+        (with_("speed_scale", value=True), "speed_scale.value"),
+        (with_("speed_scale", value="0.5"), "speed_scale.value"),
+        (with_("speed_scale", value=[0.5]), "speed_scale.value"),
     ],
 )
 def test_bools_and_strings_are_not_numbers(obj: dict[str, Any], where: str) -> None:
     """true/false or a numeric string where a number belongs is refused."""
     error = refused(obj)
     assert error.detail.startswith(where + ": must be "), error.detail
+
+
+@pytest.mark.parametrize("token", ["NaN", "Infinity", "-Infinity"])
+def test_speed_scale_is_a_finite_fraction(token: str) -> None:
+    """``speed_scale`` takes 0 < value <= 1, as an integer or a decimal (1 and 1.0 are the
+    full configured speed); NaN and infinities are refused naming the field, and an extra
+    field is refused."""
+    assert parse_client_message('{"type":"speed_scale","t":0,"value":1}') == SpeedScale(
+        t=0.0, value=1.0
+    )
+    message = parse_client_message('{"type":"speed_scale","t":0,"value":0.001}')
+    assert isinstance(message, SpeedScale) and message.value == 0.001
+    error = refused(f'{{"type":"speed_scale","t":0,"value":{token}}}')
+    assert error.detail == f"speed_scale.value: must be a finite number (got {token})"
+    assert error.data["ref"] == "speed_scale"
+    extra = refused(with_("speed_scale", scale=0.5))
+    assert extra.detail.startswith("speed_scale.scale: is not a field"), extra.detail
 
 
 def test_integers_and_decimals_are_both_numbers() -> None:
@@ -413,6 +440,7 @@ def test_server_messages_serialise() -> None:
         palm=None,
         fingertips=[FingertipRecord(link="thtip", pointer=3, present=True, world=(0, 0, 1))],
         ik=IkStatus(ok=True, ms=1.5, error_code=0),
+        speed_scale=SpeedScaleState(value=0.25, max=0.5),
     )
     data = json.loads(dump_server_message(state))
     assert data["gestures"][0] == {
@@ -424,4 +452,5 @@ def test_server_messages_serialise() -> None:
         "thumb": 4,
         "locked": False,
     }
+    assert data["speed_scale"] == {"value": 0.25, "max": 0.5}
     assert State.model_validate_json(dump_server_message(state)) == state

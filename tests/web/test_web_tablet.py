@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import math
 
-from conftest import Tablet
+from conftest import VIEWPORT, Served, Tablet
+from playwright.sync_api import Browser
 
 HAND_TARGETS = "s.joints.target.slice(7)"
 
@@ -210,3 +211,154 @@ def test_scale_calibration_is_kept(tablet: Tablet) -> None:
     page.click("#btn-calibrate")
     assert page.locator("#card-width").input_value() == "428"
     page.click("#calibrate-done")
+
+
+# --------------------------------------------------------------------------------------------
+# the speed scale, the fingertip screen's lifted fingers, full screen and the wake lock
+
+SPEED_BUTTONS = "[data-testid='speed-scale'] button"
+
+
+def test_speed_scale_buttons_slow_the_server_and_observers_only_see_it(
+    tablet: Tablet, served: Served, browser: Browser
+) -> None:
+    """The speed-scale buttons set a fraction of the server's maximum: pressing 25 % makes the
+    server's state say 0.25 (the button lit, the read-out 25 %); a second page, an observer,
+    shows the same value with its buttons disabled; 100 % restores the full speed. On a phone
+    in landscape the buttons stay on screen, clear of the interlock button."""
+    page = tablet.page
+    tablet.wait("s.speed_scale && s.speed_scale.value === 1 && s.speed_scale.max === 1")
+    buttons = page.locator(SPEED_BUTTONS)
+    assert buttons.all_inner_texts() == ["10 %", "25 %", "50 %", "100 %"]
+    assert all(button.is_enabled() for button in buttons.all())
+    assert page.get_by_test_id("speed-value").inner_text().startswith("100 %")
+    other = browser.new_context(has_touch=True, viewport=VIEWPORT)
+    try:
+        buttons.nth(1).click()
+        tablet.wait("s.speed_scale.value === 0.25")
+        assert buttons.nth(1).get_attribute("aria-pressed") == "true"
+        assert buttons.nth(3).get_attribute("aria-pressed") == "false"
+        assert page.get_by_test_id("speed-value").inner_text().startswith("25 %")
+        observer = other.new_page()
+        observer.goto(served.page_url)
+        observer.wait_for_function(
+            "window.mtrc.state && window.mtrc.state.speed_scale.value === 0.25"
+        )
+        assert observer.evaluate("window.mtrc.role") == "observer"
+        assert observer.get_by_test_id("speed-value").inner_text().startswith("25 %")
+        assert not any(b.is_enabled() for b in observer.locator(SPEED_BUTTONS).all())
+        page.set_viewport_size({"width": 844, "height": 390})  # a phone in landscape
+        page.wait_for_timeout(300)
+        tablet.screenshot("phone_speed_scale")
+        interlock = page.get_by_test_id("interlock").bounding_box()
+        assert interlock is not None
+        for button in buttons.all():
+            box = button.bounding_box()
+            assert box is not None and button.is_visible()
+            assert box["y"] + box["height"] <= 390 and box["x"] + box["width"] <= 844
+            assert box["y"] + box["height"] <= interlock["y"], "under the interlock button"
+    finally:
+        other.close()
+        page.set_viewport_size(VIEWPORT)
+        buttons.nth(3).click()
+        tablet.wait("s.speed_scale.value === 1")
+    assert buttons.nth(3).get_attribute("aria-pressed") == "true"
+
+
+def _overlay_pixels(tablet: Tablet, x: float, y: float) -> dict[str, list[int]]:
+    """The overlay's most opaque pixel [r, g, b, a] in a 5 x 5 px patch at the centre of a
+    finger's circle at (x, y) [CSS px of the touch area] and on its ring to the left, top and
+    bottom (the label is drawn to the right)."""
+    script = """([x, y, r]) => {
+        const canvas = document.querySelector('#overlay');
+        const ctx = canvas.getContext('2d');
+        const dpr = canvas.width / canvas.getBoundingClientRect().width;
+        const patch = (u, v) => {
+            const d = ctx.getImageData(Math.round(u * dpr) - 2, Math.round(v * dpr) - 2, 5, 5).data;
+            let best = [0, 0, 0, 0];
+            for (let i = 0; i < d.length; i += 4) {
+                if (d[i + 3] > best[3]) best = [...d.slice(i, i + 4)];
+            }
+            return best;
+        };
+        return {centre: patch(x, y), left: patch(x - r, y), top: patch(x, y - r),
+                bottom: patch(x, y + r)};
+    }"""
+    pixels: dict[str, list[int]] = tablet.page.evaluate(script, [x, y, 26])
+    return pixels
+
+
+def test_a_lifted_finger_is_drawn_as_a_hollow_circle(tablet: Tablet) -> None:
+    """Fingertip screen: two fingers down are drawn as red filled circles; lifting one (the
+    other still down) leaves a hollow dark circle where it was: its ring is drawn, its centre
+    is not filled, while the finger still down stays filled."""
+    page = tablet.page
+    page.get_by_test_id("tab-fingertips").click()
+    tablet.wait("s.mode === 'fingertips'")
+    x0, y0 = tablet.origin("touchpad")
+    thumb, first = (250.0, 450.0), (420.0, 230.0)
+    tablet.down(1, x0 + thumb[0], y0 + thumb[1])
+    tablet.down(2, x0 + first[0], y0 + first[1])
+    tablet.wait("s.fingertips.length === 2 && s.fingertips.every((f) => f.present)")
+    page.wait_for_timeout(100)  # a few animation frames
+    before = _overlay_pixels(tablet, *thumb)
+    assert before["centre"][3] > 0 and before["centre"][0] > before["centre"][1]  # red fill
+    tablet.up(1)
+    tablet.wait("s.fingertips.length === 2 && !s.fingertips[0].present && s.fingertips[1].present")
+    page.wait_for_timeout(100)
+    tablet.screenshot("fingertips_lifted")
+    lifted = _overlay_pixels(tablet, *thumb)
+    held = _overlay_pixels(tablet, *first)
+    tablet.up_all()
+    assert lifted["centre"][3] == 0, "the lifted finger's circle is filled"
+    for side in ("left", "top", "bottom"):
+        r, g, b, a = lifted[side]
+        assert a > 200 and max(r, g, b) < 90, f"no dark ring on the {side}: {lifted[side]}"
+        r, g, b, a = held[side]
+        assert a > 200 and r > 150 and g < 110, f"no red ring on the {side}: {held[side]}"
+    assert held["centre"][3] > 0
+
+
+def test_full_button_enters_full_screen_and_keeps_the_screen_awake(tablet: Tablet) -> None:
+    """The Full button puts the page in full screen (the button shows it pressed) and takes a
+    screen wake lock (http://127.0.0.1 is a secure page): the status line reports it held and
+    does not warn that the screen may sleep; pressing Full again leaves full screen."""
+    page = tablet.page
+    status = page.get_by_test_id("status")
+    assert status.get_attribute("data-wake-lock") == "off"
+    page.click("#btn-fullscreen")
+    page.wait_for_function("document.fullscreenElement === document.documentElement")
+    page.wait_for_function("document.querySelector('#btn-fullscreen').ariaPressed === 'true'")
+    page.wait_for_function("document.querySelector('#status').dataset.wakeLock === 'held'")
+    assert page.evaluate("window.mtrc.wakeLock") == "held"
+    assert "screen may sleep" not in status.inner_text()
+    page.click("#btn-fullscreen")
+    page.wait_for_function("document.fullscreenElement === null")
+    assert page.locator("#btn-fullscreen").get_attribute("aria-pressed") == "false"
+
+
+def test_a_refused_wake_lock_is_shown_on_the_status_line(tablet: Tablet) -> None:
+    """Where the browser refuses the wake lock, pressing the interlock still engages it, and
+    the status line says the screen may sleep (no page error: the fixture checks)."""
+    page = tablet.page
+    target = tablet.cdp.send("Target.getTargetInfo")["targetInfo"]
+    origin = tablet.page.url.split("/?")[0]
+    tablet.cdp.send(
+        "Browser.setPermission",
+        {
+            "permission": {"name": "screen-wake-lock"},
+            "setting": "denied",
+            "origin": origin,
+            "browserContextId": target["browserContextId"],
+        },
+    )
+    tablet.down(0, *tablet.center("interlock"))
+    tablet.wait("s.interlock")
+    page.wait_for_function("document.querySelector('#status').dataset.wakeLock === 'refused'")
+    page.wait_for_function(
+        "(() => { const text = document.querySelector('#status').textContent;"
+        " return text.includes('interlock engaged') && text.includes('screen may sleep'); })()"
+    )
+    assert tablet.state()["interlock"]
+    tablet.up_all()
+    tablet.wait("!s.interlock")
