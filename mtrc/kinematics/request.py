@@ -16,7 +16,7 @@ import hashlib
 import json
 import math
 from enum import IntEnum
-from typing import Annotated
+from typing import Annotated, Final
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
@@ -161,13 +161,32 @@ class IKRequest(_Wire):
     def digest(self, retry: int = 0) -> bytes:
         """A 16-byte hash of the request's canonical JSON and ``retry`` (seeds the RNG).
 
-        Canonical: the validated request with all defaults, keys sorted, floats as ``repr``;
-        so two spellings of one request (key order, omitted defaults) hash alike.
+        Canonical: the validated request with all defaults, keys sorted, every number to
+        ``DIGEST_DIGITS`` significant digits; so two spellings of one request (key order,
+        omitted defaults) hash alike, and so do requests that differ only by float rounding
+        (the last bits of a goal computed on another machine, or along another code path).
         """
-        text = json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+        canonical = _rounded(self.model_dump(mode="json"))
+        text = json.dumps(canonical, sort_keys=True, separators=(",", ":"))
         h = hashlib.blake2b(text.encode(), digest_size=16)
         h.update(retry.to_bytes(8, "little", signed=True))
         return h.digest()
+
+
+DIGEST_DIGITS: Final = 9
+"""Significant digits of the numbers in ``IKRequest.digest``: 1e-9 m or rad near 1."""
+
+
+def _rounded(value: object) -> object:
+    """``value`` (a request's JSON form) with every float as a string of ``DIGEST_DIGITS``
+    significant digits."""
+    if isinstance(value, float):
+        return f"{value:.{DIGEST_DIGITS}g}"
+    if isinstance(value, dict):
+        return {key: _rounded(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_rounded(item) for item in value]
+    return value
 
 
 class IKResponse(_Wire):

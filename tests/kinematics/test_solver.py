@@ -499,6 +499,26 @@ def test_request_digest_is_canonical() -> None:
     assert a.digest() == b.digest() != a.digest(retry=1)
 
 
+def test_float_rounding_does_not_change_the_random_start(
+    model: RobotModel, solver: IKSolver
+) -> None:
+    """A goal one float ulp away (the last bits of a goal computed on another machine) hashes
+    like the goal itself, so the global search starts alike and the answers agree to float
+    rounding, where a 1 micrometre move is another request."""
+    goal = _flange_goal(model, _arm_config(model, np.random.default_rng(11)))
+    fields = {"joints": list(ARM_JOINTS), "seed": model.to_dict(model.home()), "pose_goals": [goal]}
+    request = IKRequest.model_validate(fields)
+    nudged = dict(goal, position=[float(np.nextafter(v, 2.0)) for v in goal["position"]])
+    moved = dict(goal, position=[v + 1e-6 for v in goal["position"]])
+    same = IKRequest.model_validate({**fields, "pose_goals": [nudged]})
+    other = IKRequest.model_validate({**fields, "pose_goals": [moved]})
+    assert same != request
+    assert same.digest() == request.digest() != other.digest()
+    a, b = solver.solve(request, retry=1), solver.solve(same, retry=1)
+    assert a.ok == b.ok
+    np.testing.assert_allclose(_q(model, a), _q(model, b), atol=1e-9)
+
+
 def test_no_goals_returns_the_seed(model: RobotModel, solver: IKSolver) -> None:
     """A request without primary goals succeeds at once with the (clipped) seed."""
     response = _solve(solver, seed={"FFJ3": 5.0})
