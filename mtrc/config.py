@@ -20,13 +20,13 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
-from mtrc.errors import ConfigError
-from mtrc.robot.bridges.settings import (
+from mtrc.bridge_settings import (
     CanBridgeSettings,
     FriBridgeSettings,
     Ros1BridgeSettings,
     Ros2BridgeSettings,
 )
+from mtrc.errors import ConfigError
 
 BackendName = Literal["sim", "ros1", "ros2", "fri", "can"]
 

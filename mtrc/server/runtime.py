@@ -70,6 +70,7 @@ from pathlib import Path
 from typing import Any, Final
 
 import mtrc
+from mtrc.bridge_settings import BridgeSettings
 from mtrc.clock import Clock
 from mtrc.config import Settings
 from mtrc.control.arm import CartesianArm, IKJob, RobotState
@@ -89,7 +90,6 @@ from mtrc.names import ARM_JOINTS
 from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
 from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
-from mtrc.robot.bridges.settings import BridgeSettings
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
 from mtrc.server.wire import json_safe

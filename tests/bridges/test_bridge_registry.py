@@ -8,6 +8,13 @@ import sys
 import pytest
 from bridge_harness import ARM_SPECS, HAND_SPECS
 
+from mtrc.bridge_settings import (
+    BridgeSettings,
+    CanBridgeSettings,
+    FriBridgeSettings,
+    Ros1BridgeSettings,
+    Ros2BridgeSettings,
+)
 from mtrc.clock import MonotonicClock
 from mtrc.errors import ConfigError, MtrcError
 from mtrc.robot.axes import AxisSpec
@@ -15,13 +22,6 @@ from mtrc.robot.backend import RobotBackend
 from mtrc.robot.bridges.can import EXAMPLE_DBC
 from mtrc.robot.bridges.common import BridgeUnavailableError, UnknownBackendError
 from mtrc.robot.bridges.registry import BACKENDS, create_backend, group_backends
-from mtrc.robot.bridges.settings import (
-    BridgeSettings,
-    CanBridgeSettings,
-    FriBridgeSettings,
-    Ros1BridgeSettings,
-    Ros2BridgeSettings,
-)
 
 CLOCK = MonotonicClock()
 
@@ -98,7 +98,7 @@ def test_a_section_of_the_wrong_bridge_is_refused() -> None:
 def test_the_default_install_imports_no_bridge_and_no_middleware() -> None:
     """Importing the registry (as the server does) loads no bridge module and no middleware."""
     code = (
-        "import sys, mtrc.robot.bridges.registry, mtrc.robot.bridges.settings\n"
+        "import sys, mtrc.robot.bridges.registry, mtrc.bridge_settings\n"
         "bad = [m for m in sys.modules if m.split('.')[0] in "
         "('can', 'cantools', 'cyclonedds', 'rospy', 'genpy')"
         " or m in ('mtrc.robot.bridges.ros1', 'mtrc.robot.bridges.ros2',"

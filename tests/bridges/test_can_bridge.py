@@ -16,13 +16,13 @@ import pytest
 from bridge_harness import HAND_SPECS, Driver, wait_for
 from cantools.database.can import Database
 
+from mtrc.bridge_settings import CanBridgeSettings
 from mtrc.clock import MonotonicClock
 from mtrc.errors import ConfigError, RefusedError, UnknownJointError
 from mtrc.robot.axes import AxisManager
 from mtrc.robot.backend import JointSample
 from mtrc.robot.bridges.can import EXAMPLE_DBC, CanBridge
 from mtrc.robot.bridges.common import BridgeConnectionError
-from mtrc.robot.bridges.settings import CanBridgeSettings
 
 RESOLUTION = 1e-4  # the example DBC's scaling [rad]
 START = {s.name: 0.1 for s in HAND_SPECS}

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from bridge_harness import ARM_SPECS, HAND_SPECS, Driver, free_port, wait_for
 
+from mtrc.bridge_settings import FriBridgeSettings
 from mtrc.clock import MonotonicClock
 from mtrc.errors import ConfigError
 from mtrc.names import ARM_JOINTS
@@ -31,7 +32,6 @@ from mtrc.robot.bridges.fri_packets import (
     FriState,
     MsrPacket,
 )
-from mtrc.robot.bridges.settings import FriBridgeSettings
 
 CYCLE = 0.01  # the fake KRC's FRI cycle [s]
 START = np.array([0.1, -0.2, 0.3, 1.8, -0.5, 0.6, -0.7])

@@ -25,12 +25,12 @@ from bridge_harness import (
     wait_for,
 )
 
+from mtrc.bridge_settings import Ros1BridgeSettings
 from mtrc.clock import MonotonicClock
 from mtrc.names import ARM_JOINTS
 from mtrc.robot.bridges.common import BridgeConnectionError
 from mtrc.robot.bridges.ros1 import Ros1Bridge, master_knows
 from mtrc.robot.bridges.ros1_msgs import RML_MSG_FILE, import_ros
-from mtrc.robot.bridges.settings import Ros1BridgeSettings
 
 DEBIAN_PYTHON = "/usr/bin/python3"
 PEER = Path(__file__).with_name("ros1_fake_robot.py")

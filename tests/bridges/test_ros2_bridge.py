@@ -19,10 +19,10 @@ from bridge_harness import (
     wait_for,
 )
 
+from mtrc.bridge_settings import Ros2BridgeSettings
 from mtrc.clock import MonotonicClock
 from mtrc.names import ARM_JOINTS
 from mtrc.robot.bridges.ros2 import Ros2Bridge
-from mtrc.robot.bridges.settings import Ros2BridgeSettings
 
 LOOPBACK = (
     '<CycloneDDS><Domain Id="any"><General><Interfaces><NetworkInterface name="lo"/>'

@@ -9,6 +9,7 @@
   (``mtrc[bridges]``), ``CanBridgeSettings`` (``[can]``).
 
 Shared pieces: ``common.py`` (errors, ``BridgeBase``, inbox, backoff, joint names),
-``ros_goals.py`` (the TAMS topics' goals for both ROS versions), ``settings.py`` (pydantic only).
+``ros_goals.py`` (the TAMS topics' goals for both ROS versions); their settings models are
+``mtrc.bridge_settings`` (pydantic only, so ``mtrc.config`` holds them without any robot import).
 Nothing here imports a bridge or a middleware; only ``registry.create_backend`` does, on demand.
 """

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from mtrc.bridge_settings import CanBridgeSettings
 from mtrc.clock import Clock
 from mtrc.errors import ConfigError
 from mtrc.robot.axes import AxisSpec
@@ -39,7 +40,6 @@ from mtrc.robot.bridges.common import (
     JointNames,
     require_module,
 )
-from mtrc.robot.bridges.settings import CanBridgeSettings
 
 if TYPE_CHECKING:
     import can as can_module

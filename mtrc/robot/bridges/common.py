@@ -19,11 +19,11 @@ from collections.abc import Mapping, Sequence
 from types import ModuleType
 from typing import Final
 
+from mtrc.bridge_settings import NamedBridgeSettings
 from mtrc.clock import Clock
 from mtrc.errors import ConfigError, MtrcError, RefusedError, UnknownJointError
 from mtrc.robot.axes import AxisSpec, NonFiniteValueError
 from mtrc.robot.backend import JointSample
-from mtrc.robot.bridges.settings import NamedBridgeSettings
 
 __all__ = [
     "BRIDGES_EXTRA",

@@ -35,6 +35,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from mtrc.bridge_settings import FriBridgeSettings
 from mtrc.clock import Clock
 from mtrc.errors import ConfigError
 from mtrc.names import ARM_JOINTS
@@ -51,7 +52,6 @@ from mtrc.robot.bridges.fri_packets import (
     MsrPacket,
     PacketError,
 )
-from mtrc.robot.bridges.settings import FriBridgeSettings
 
 __all__ = ["FriBridge", "FriStatus", "JointInterpolator"]
 

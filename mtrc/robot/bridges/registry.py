@@ -19,12 +19,12 @@ import importlib
 from collections.abc import Callable, Sequence
 from typing import Final
 
+from mtrc.bridge_settings import BRIDGE_SETTINGS, BridgeSettings
 from mtrc.clock import Clock
 from mtrc.errors import ConfigError
 from mtrc.robot.axes import GROUPS, AxisSpec, Group
 from mtrc.robot.backend import RobotBackend
 from mtrc.robot.bridges.common import UnknownBackendError
-from mtrc.robot.bridges.settings import BRIDGE_SETTINGS, BridgeSettings
 
 __all__ = ["BACKENDS", "create_backend", "group_backends"]
 

@@ -34,13 +34,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Final
 
+from mtrc.bridge_settings import Ros1BridgeSettings
 from mtrc.clock import Clock
 from mtrc.errors import ConfigError
 from mtrc.robot.axes import AxisSpec
 from mtrc.robot.bridges.common import Backoff, BridgeBase, BridgeConnectionError
 from mtrc.robot.bridges.ros1_msgs import RosModules, import_ros, rml_message_class
 from mtrc.robot.bridges.ros_goals import RosGoals
-from mtrc.robot.bridges.settings import Ros1BridgeSettings
 
 __all__ = ["LOGGING_CONFIG", "Ros1Bridge", "master_knows"]
 

@@ -28,6 +28,7 @@ from collections.abc import Sequence
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
+from mtrc.bridge_settings import Ros2BridgeSettings
 from mtrc.clock import Clock
 from mtrc.errors import ConfigError
 from mtrc.robot.axes import AxisSpec
@@ -39,7 +40,6 @@ from mtrc.robot.bridges.common import (
     require_module,
 )
 from mtrc.robot.bridges.ros_goals import RosGoals
-from mtrc.robot.bridges.settings import Ros2BridgeSettings
 
 if TYPE_CHECKING:
     from cyclonedds.domain import Domain, DomainParticipant

@@ -15,11 +15,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from mtrc.bridge_settings import RosTopics
 from mtrc.errors import ConfigError
 from mtrc.names import ARM_JOINTS
 from mtrc.robot.axes import AxisSpec
 from mtrc.robot.bridges.common import JointNames
-from mtrc.robot.bridges.settings import RosTopics
 
 __all__ = ["ArmGoal", "HandGoal", "RosGoals"]
 
