@@ -47,8 +47,9 @@ _log = logging.getLogger(__name__)
 JOIN_TIMEOUT_S: Final = 2.0
 """How long ``close`` waits for the worker process to end before terminating it [s]."""
 
-_Parcel = tuple[Connection, dict[str, Any]]
-"""A job on its way: the pipe to write it into and the job's wire form (``_job_to_wire``)."""
+_Parcel = tuple[Connection, dict[str, Any] | None]
+"""For the sender thread: a pipe and a job's wire form (``_job_to_wire``) to write into it, or
+None to close the pipe."""
 
 
 class HasFileno(Protocol):
@@ -162,8 +163,10 @@ class InlineIK:
         return None
 
 
-def _job_to_wire(job: IKJob) -> dict[str, Any]:
+def _job_to_wire(job: IKJob, number: int) -> dict[str, Any]:
+    """``job`` for the pipe, with its ``number`` among the jobs sent (the answer repeats it)."""
     return {
+        "number": number,
         "owner": job.owner,
         "goal_id": job.goal_id,
         "retry": job.retry,
@@ -174,9 +177,9 @@ def _job_to_wire(job: IKJob) -> dict[str, Any]:
 def worker_main(conn: Connection) -> None:
     """The worker process: build the model and solver once, then answer jobs until ``None``.
 
-    Each job is a dict (``_job_to_wire``); each answer ``{"goal_id", "owner", "retry",
-    "response"}`` with the response's fields, or ``"error_code"`` alone when the request named
-    an unknown link.
+    Each job is a dict (``_job_to_wire``); each answer ``{"number", "goal_id", "owner",
+    "retry", "response"}`` (the job's own ``number`` and keys) with the response's fields, or
+    ``"error_code"`` instead of ``"response"`` when the request named an unknown link.
 
     The worker ignores SIGINT and SIGTERM: a Ctrl-C in the terminal reaches the whole process
     group, and the server, not the signal, ends the worker (``close``) after holding the robot.
@@ -193,7 +196,8 @@ def worker_main(conn: Connection) -> None:
             return
         request = IKRequest.model_validate(message["request"])
         result = _solve(solver, request, int(message["retry"]))
-        answer: dict[str, Any] = {key: message[key] for key in ("owner", "goal_id", "retry")}
+        keys = ("number", "owner", "goal_id", "retry")
+        answer: dict[str, Any] = {key: message[key] for key in keys}
         if isinstance(result, IKErrorCode):
             answer["error_code"] = int(result)
         else:
@@ -209,7 +213,10 @@ class _Sender:
 
     The event loop's thread only queues a job; this thread makes the ``send`` system call
     (which releases the GIL while the kernel wakes the worker). A write that fails means the
-    worker is gone: the pipe then reads end-of-file, which ``ProcessIK.answers`` handles.
+    worker is gone: the pipe then reads end-of-file, which ``ProcessIK.answers`` handles. A
+    dead worker's pipe is closed here too (``retire``), after the writes queued before: closed
+    on the loop's thread during a write, its file descriptor could be given to the new
+    worker's pipe and the old job written there.
     """
 
     def __init__(self) -> None:
@@ -221,6 +228,10 @@ class _Sender:
         """Have ``wire`` written into ``conn`` (returns at once)."""
         self._queue.put((conn, wire))
 
+    def retire(self, conn: Connection) -> None:
+        """Have ``conn`` closed once what was queued before is written (returns at once)."""
+        self._queue.put((conn, None))
+
     def close(self) -> None:
         """Write what is queued, then end the thread (waits up to ``JOIN_TIMEOUT_S``)."""
         self._queue.put(None)
@@ -229,9 +240,12 @@ class _Sender:
     def _run(self) -> None:
         while (parcel := self._queue.get()) is not None:
             conn, wire = parcel
+            if wire is None:
+                conn.close()
+                continue
             try:
                 conn.send(wire)
-            except (BrokenPipeError, OSError, ValueError):  # ValueError: closed meanwhile
+            except (BrokenPipeError, OSError):
                 _log.debug("the IK worker's pipe is closed; the job is lost with the worker")
 
 
@@ -256,6 +270,8 @@ class ProcessIK:
         self._pending: IKJob | None = None
         self._answers: list[IKAnswer] = []
         self._sender: _Sender | None = None
+        self._sent = 0
+        """How many jobs were sent; the job in flight has this number."""
         self.restarts = 0
         """How often the worker process died and was started again."""
 
@@ -334,13 +350,17 @@ class ProcessIK:
     def _send(self, job: IKJob) -> None:
         assert self._conn is not None and self._sender is not None
         self._in_flight = job
-        self._sender.put(self._conn, _job_to_wire(job))
+        self._sent += 1
+        self._sender.put(self._conn, _job_to_wire(job, self._sent))
 
     def _receive(self, message: dict[str, Any]) -> None:
         job = self._in_flight
         assert job is not None
         self._in_flight = None
-        if "response" in message:  # the worker's own ``to_wire``: not validated again
+        if message.get("number") != self._sent:  # never expected: not another job's answer
+            _log.error("the IK worker answered another job than the one in flight; dropped")
+            self._answers.append(_failed(job, IKErrorCode.STALLED))
+        elif "response" in message:  # the worker's own ``to_wire``: not validated again
             response = IKResponse.model_construct(**message["response"])
             self._answers.append(IKAnswer(job, response))
         else:
@@ -356,8 +376,8 @@ class ProcessIK:
         lost, self._in_flight = self._in_flight, None
         if lost is not None:
             self._answers.append(_failed(lost, IKErrorCode.STALLED))
-        if self._conn is not None:
-            self._conn.close()
+        if self._conn is not None and self._sender is not None:
+            self._sender.retire(self._conn)
         self._conn = self._process = None
         self.start()
         if self._pending is not None:

@@ -135,6 +135,32 @@ def test_a_dead_worker_is_replaced_and_its_job_answered_as_failed() -> None:
         ik.close()
 
 
+def _confused_worker(conn: Connection) -> None:
+    """A stand-in worker that answers every job with another job's number and a solution."""
+    while (message := conn.recv()) is not None:
+        solution = dict(message["request"]["seed"], lwr_arm_0_joint=1.0)
+        response = {"ok": True, "error_code": 0, "solution": solution, "ms": 0.1}
+        response |= {"position_error": 0.0, "orientation_error": 0.0, "evaluations": 1}
+        keys = {key: message[key] for key in ("owner", "goal_id", "retry")}
+        conn.send({"number": message["number"] + 1, **keys, "response": response})
+
+
+def test_an_answer_to_another_job_moves_nothing() -> None:
+    """An answer whose job number is not the job in flight's (never expected) is not taken
+    for it: the job is answered as failed, with its seed (nothing moves)."""
+    ik = ProcessIK(target=_confused_worker)
+    ik.start()
+    try:
+        job = _job(1, _request(0.05))
+        ik.post(job)
+        answers = _collect(ik, 1)
+        assert [a.job for a in answers] == [job]
+        assert not answers[0].response.ok
+        assert answers[0].response.solution == job.request.seed
+    finally:
+        ik.close()
+
+
 def test_post_before_start_is_an_error() -> None:
     """A worker that was not started refuses jobs instead of dropping them silently."""
     with pytest.raises(RuntimeError, match="start"):
