@@ -100,6 +100,10 @@ ARM_TOLERANCE: Final = Tolerance(position=1e-4, orientation=1e-3)
 """The palm goal's tolerances: 0.1 mm [m], 0.06 deg [rad]."""
 MINIMAL_DISPLACEMENT: Final = SecondaryGoalSpec(weight=0.01)
 """Prefer answers near the seed (seed 6.1: it keeps the arm from jumping between solutions)."""
+JUMP_WINDOW: Final = 0.9
+"""A leg's IK searches only arm configurations within this fraction of ``arm.max_jump_deg``
+of the measured arm (``IKJob.limits``): the global phase would otherwise often return a
+branch flip that the jump check then rejects, and the approach would stall."""
 _TWO_PI: Final = 2.0 * math.pi
 _SETTLE_FIRST_RAD: Final = 1e-12
 """The first step inwards from a closed-form boundary the reach model does not admit [rad]."""
@@ -125,12 +129,16 @@ class IKJob:
         goal_id: the owner's goal counter; an answer to an older goal is stale.
         retry: the solver's retry number (0 first, 1..N for retries: a new start each).
         request: the IK request.
+        limits: narrower limits for this job's answer ({joint: (lower, upper)} [rad]; the
+            solver's ``limits``): the arm joints within ``JUMP_WINDOW`` of the jump limit
+            around the measured arm, or None (the home move).
     """
 
     owner: Owner
     goal_id: int
     retry: int
     request: IKRequest
+    limits: Mapping[str, tuple[float, float]] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -588,9 +596,19 @@ class GoalTracker(ABC):
             return None
         request, full = made
         self._full = full
-        job = IKJob(self.owner, self._goal_id, retry, request)
+        job = IKJob(self.owner, self._goal_id, retry, request, self._limits(state))
         self._last_job = job
         return job
+
+    def _limits(self, state: RobotState) -> dict[str, tuple[float, float]] | None:
+        """The arm joints' window for a leg's answer: ``JUMP_WINDOW`` x the jump limit around
+        the measured arm [rad] (the arm moves a little more before the answer is judged), or
+        None where the jump check is skipped (the home move while the interlock is held)."""
+        if state.interlock and self._skips_jump_check(state):
+            return None
+        reach = JUMP_WINDOW * self.max_jump
+        measured = state.measured[_ARM_INDEX].tolist()
+        return {name: (q - reach, q + reach) for name, q in zip(ARM_JOINTS, measured, strict=True)}
 
     def poll(self, state: RobotState) -> IKJob | None:
         """The next leg's job when one is due and every arm joint is within ``ARRIVED_RAD``

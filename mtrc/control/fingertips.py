@@ -114,8 +114,8 @@ little below (for the yaw choice)."""
 BOX_SLACK: Final = 0.0
 """An accepted answer's palm may lie this far outside the safe box [m]."""
 FINGERTIP_TOLERANCE: Final = Tolerance(position=3e-3, orientation=0.05)
-"""Within these (1 mm [m], 1.1 deg [rad]) the solver stops early; farther answers are judged
-by the control's checks."""
+"""Within these (3 mm [m], 2.9 deg [rad]) the solver stops early; farther answers are judged
+by the control's checks (``fingertips.max_error_m``, ``fingertips.max_tilt_deg``)."""
 
 
 @dataclass

@@ -43,14 +43,16 @@ solved.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from collections.abc import Callable
-from typing import Final
+from collections.abc import Callable, Mapping
+from typing import Final, TypeAlias
 
 import numpy as np
 import pinocchio as pin
 
+from mtrc.errors import UnknownJointError
 from mtrc.kinematics import dls
 from mtrc.kinematics.goals import (
     Array,
@@ -82,6 +84,9 @@ the arm-only problem costs on the 2-core Xeon the benchmarks ran on, so there a 
 roughly kept in wall time too."""
 GUARD_FACTOR: Final = 20.0
 GUARD_OFFSET_S: Final = 0.05
+JointLimits: TypeAlias = Mapping[str, tuple[float, float]]
+"""Narrower limits for some joints, for one answer: {name: (lower, upper)} [rad]."""
+
 VARIABLE_CACHE: Final = 64
 """Variable layouts (sets of moving joints) kept between requests."""
 RETRY_SPREAD: Final = 0.02
@@ -106,15 +111,23 @@ class IKSolver:
         self._upper = np.asarray(model.upper, dtype=np.float64)
         self._max_velocity = np.asarray(model.max_velocity, dtype=np.float64)
 
-    def solve(self, request: IKRequest, retry: int = 0) -> IKResponse:
+    def solve(
+        self, request: IKRequest, retry: int = 0, limits: JointLimits | None = None
+    ) -> IKResponse:
         """Answer ``request``; ``retry`` > 0 asks for another answer (seeded anew).
+
+        ``limits`` narrows some joints' limits for this answer alone ({name: (lower, upper)}
+        [rad], each intersected with the joint's own): a control's bound on how far a joint may
+        move from where the robot stands. The whole search stays inside them (its random starts
+        and half-turns too), so an answer that the control would reject for moving too far is
+        never the one returned. Not part of the ``IKRequest`` (PROTOCOL.md's IK format).
 
         Raises:
             UnknownFrameError: (an ``UnknownJointError``) a goal names a link the model does
                 not have.
         """
         t0 = time.perf_counter()
-        problem = self._compile(request)
+        problem = self._compile(request, limits)
         generator = _generator(request, retry)
         start = problem.q_base[problem.variables.index]
         if retry > 0 and problem.n:
@@ -146,14 +159,19 @@ class IKSolver:
 
     # -- compilation -------------------------------------------------------------------------
 
-    def _compile(self, request: IKRequest) -> Problem:
+    def _compile(self, request: IKRequest, limits: JointLimits | None = None) -> Problem:
         joints = tuple(request.joints) if request.joints is not None else None
         variables = self._variables_for(joints, tuple(sorted(set(request.fixed_joints))))
+        if limits:
+            variables = self._narrowed(variables, limits)
         q_seed = np.zeros(len(ALL_JOINTS))
         index = self._index
         for name, value in request.seed.items():
             q_seed[index[name]] = value
         q_base = np.minimum(np.maximum(q_seed, self._lower), self._upper)
+        q_base[variables.index] = np.minimum(
+            np.maximum(q_base[variables.index], variables.lower), variables.upper
+        )
         goals, frame_ids = self._goals(request)
         x0 = q_base[variables.index]
         secondary: list[JointGoal] = []
@@ -209,6 +227,26 @@ class IKSolver:
                 self._variables.clear()
             cached = self._variables[key] = self._build_variables(joints, fixed)
         return cached
+
+    def _narrowed(self, variables: Variables, limits: JointLimits) -> Variables:
+        """``variables`` with the limits of the joints in ``limits`` narrowed to them (each
+        intersected with the joint's own limits; a joint that is no variable is ignored)."""
+        lower, upper = variables.lower.copy(), variables.upper.copy()
+        position = {int(i): k for k, i in enumerate(variables.index)}
+        for name, (low, high) in limits.items():
+            if name not in self._index:
+                raise UnknownJointError(f"no joint {name!r} to narrow the limits of", joint=name)
+            k = position.get(self._index[name])
+            if k is None:
+                continue
+            own_lower, own_upper = lower[k], upper[k]
+            lower[k] = min(max(float(low), own_lower), own_upper)
+            upper[k] = min(max(float(high), lower[k]), own_upper)
+        j2 = variables.coupled_j2
+        linear = bool(
+            (variables.j1_lower <= lower[j2]).all() and (variables.j1_upper >= upper[j2]).all()
+        )
+        return dataclasses.replace(variables, lower=lower, upper=upper, linear=linear)
 
     def _build_variables(self, joints: tuple[str, ...] | None, fixed: tuple[str, ...]) -> Variables:
         moving = set(ALL_JOINTS if joints is None else joints) - set(fixed)

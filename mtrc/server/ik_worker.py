@@ -38,7 +38,7 @@ from mtrc.control.arm import IKAnswer, IKJob, Owner
 from mtrc.errors import UnknownJointError
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKErrorCode, IKRequest, IKResponse
-from mtrc.kinematics.solver import IKSolver
+from mtrc.kinematics.solver import IKSolver, JointLimits
 
 __all__ = ["HasFileno", "IKAnswer", "IKJob", "IKMailbox", "InlineIK", "Owner", "ProcessIK"]
 
@@ -111,10 +111,12 @@ def _failed(job: IKJob, code: IKErrorCode) -> IKAnswer:
     )
 
 
-def _solve(solver: IKSolver, request: IKRequest, retry: int) -> IKResponse | IKErrorCode:
+def _solve(
+    solver: IKSolver, request: IKRequest, retry: int, limits: JointLimits | None
+) -> IKResponse | IKErrorCode:
     """The solver's answer, or the error code of a request naming an unknown link."""
     try:
-        return solver.solve(request, retry=retry)
+        return solver.solve(request, retry=retry, limits=limits)
     except UnknownJointError:
         return IKErrorCode.UNKNOWN_NAME
 
@@ -136,7 +138,7 @@ class InlineIK:
 
     def post(self, job: IKJob) -> None:
         """Solve ``job`` now; its answer is returned by the next ``answers``."""
-        result = _solve(self._solver, job.request, job.retry)
+        result = _solve(self._solver, job.request, job.retry, job.limits)
         if isinstance(result, IKErrorCode):
             self._answers.append(_failed(job, result))
         else:
@@ -171,6 +173,7 @@ def _job_to_wire(job: IKJob, number: int) -> dict[str, Any]:
         "goal_id": job.goal_id,
         "retry": job.retry,
         "request": job.request.model_dump(mode="json"),
+        "limits": None if job.limits is None else dict(job.limits),
     }
 
 
@@ -195,7 +198,8 @@ def worker_main(conn: Connection) -> None:
         if message is None:
             return
         request = IKRequest.model_validate(message["request"])
-        result = _solve(solver, request, int(message["retry"]))
+        limits = message.get("limits")
+        result = _solve(solver, request, int(message["retry"]), limits)
         keys = ("number", "owner", "goal_id", "retry")
         answer: dict[str, Any] = {key: message[key] for key in keys}
         if isinstance(result, IKErrorCode):

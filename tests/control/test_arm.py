@@ -13,6 +13,7 @@ import pytest
 
 from mtrc.config import load_settings
 from mtrc.control.arm import (
+    JUMP_WINDOW,
     REJECTED_JUMP,
     ArmGeometry,
     CartesianArm,
@@ -77,7 +78,7 @@ def _drive(
             job = arm.poll(state)
             if job is None:
                 break
-        answer = IKAnswer(job, solver.solve(job.request, retry=job.retry))
+        answer = IKAnswer(job, solver.solve(job.request, job.retry, job.limits))
         decision = arm.judge(answer, state)
         assert decision.status is not None
         codes.append(int(str(decision.status["error_code"])))
@@ -165,7 +166,7 @@ def test_home_goal_skips_the_jump_rule_only_with_the_interlock(
     arm = _arm(model)
     job = arm.go_home(_state(far))
     assert job is not None
-    answer = IKAnswer(job, solver.solve(job.request, retry=job.retry))
+    answer = IKAnswer(job, solver.solve(job.request, job.retry, job.limits))
     decision = arm.judge(answer, _state(far, interlock=False))
     assert decision.targets is None and decision.status == {
         "ok": False,
@@ -175,7 +176,9 @@ def test_home_goal_skips_the_jump_rule_only_with_the_interlock(
     arm = _arm(model)
     job = arm.go_home(_state(far))
     assert job is not None
-    decision = arm.judge(IKAnswer(job, solver.solve(job.request)), _state(far))
+    decision = arm.judge(
+        IKAnswer(job, solver.solve(job.request, job.retry, job.limits)), _state(far)
+    )
     assert decision.targets is not None
     home = model.home()
     for name in ARM_JOINTS:
@@ -224,13 +227,13 @@ def test_answers_after_cancel_are_discarded_and_older_goals_are_not_retried(
     job = arm.move_to(PalmTarget(0.05, -1.18, 1.16), state)
     assert job is not None
     arm.cancel()
-    decision = arm.judge(IKAnswer(job, solver.solve(job.request)), state)
+    decision = arm.judge(IKAnswer(job, solver.solve(job.request, job.retry, job.limits)), state)
     assert decision.targets is None and decision.status is None and decision.job is None
     assert arm.target is None
     old = arm.move_to(PalmTarget(0.02, -1.19, 1.17), state)
     assert old is not None
     arm.move_to(PalmTarget(0.03, -1.19, 1.17), state)
-    decision = arm.judge(IKAnswer(old, solver.solve(old.request)), state)
+    decision = arm.judge(IKAnswer(old, solver.solve(old.request, old.retry, old.limits)), state)
     assert decision.targets is not None
     rejected = arm.judge(IKAnswer(old, _jumping_response(model, state.measured)), state)
     assert rejected.job is None
@@ -245,7 +248,7 @@ def test_legs_wait_for_the_arm_to_arrive(model: RobotModel, solver: IKSolver) ->
     assert job is not None
     leg = np.array(job.request.pose_goals[0].position)
     assert np.linalg.norm(leg - np.array(HOME_PALM_POSITION)) == pytest.approx(0.03, abs=1e-9)
-    decision = arm.judge(IKAnswer(job, solver.solve(job.request)), _state(q))
+    decision = arm.judge(IKAnswer(job, solver.solve(job.request, job.retry, job.limits)), _state(q))
     assert decision.targets is not None
     targets = q.copy()
     for name, value in decision.targets.items():
@@ -436,3 +439,22 @@ def test_the_closed_form_of_the_reach_is_the_model(model: RobotModel) -> None:
             partial += 0 < sum(inside) < len(yaws)
     assert wrong == 0, f"{wrong} of {total}"
     assert partial > 20  # most anchors have feasible and infeasible yaws
+
+
+def test_a_legs_ik_may_move_the_arm_only_within_the_jump_window(model: RobotModel) -> None:
+    """A leg's job bounds every arm joint to 0.9 x 15 degrees around the measured arm (the
+    solver then never returns a branch flip the jump check would reject); the home move while
+    the interlock is held is not bounded."""
+    q = model.home()
+    q[2] += 0.1
+    state = _state(q)
+    arm = _arm(model)
+    job = arm.step([0.01, 0.0, 0.0], state)
+    assert job is not None and job.limits is not None
+    reach = JUMP_WINDOW * math.radians(15.0)
+    assert list(job.limits) == list(ARM_JOINTS)
+    for i, name in enumerate(ARM_JOINTS):
+        low, high = job.limits[name]
+        assert low == pytest.approx(q[i] - reach) and high == pytest.approx(q[i] + reach)
+    home = _arm(model).go_home(state)
+    assert home is not None and home.limits is None

@@ -12,7 +12,7 @@ import pytest
 
 from mtrc.config import Settings, load_settings
 from mtrc.control.arm import IKAnswer, RobotState, palm_tilt
-from mtrc.control.fingertips import BASE_XY, FingertipControl, plane_bounds
+from mtrc.control.fingertips import BASE_XY, FINGERTIP_TOLERANCE, FingertipControl, plane_bounds
 from mtrc.control.mapping import SEED_SCREEN, Screen
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.solver import IKSolver
@@ -189,8 +189,8 @@ def test_fingertips_reach_their_goals_palm_down_inside_the_box(
     model: RobotModel, settings: Settings, layout_mm: list[tuple[float, float]]
 ) -> None:
     """From home, one to five fingers resting on the screen are reached by the robot's
-    fingertips within 2 mm, the palm within 10 degrees of down and inside the safe box, each
-    accepted answer within 15 degrees of the arm's previous joints."""
+    fingertips within the solver's tolerance (3 mm), the palm within 10 degrees of down and
+    inside the safe box, each accepted answer within 15 degrees of the arm's previous joints."""
     solver = IKSolver(model)
     control = _control(model, settings, SEED_SCREEN)
     control.feed(
@@ -204,7 +204,9 @@ def test_fingertips_reach_their_goals_palm_down_inside_the_box(
             job = control.poll(state)
             if job is None:
                 break
-        decision = control.judge(IKAnswer(job, solver.solve(job.request, job.retry)), state)
+        decision = control.judge(
+            IKAnswer(job, solver.solve(job.request, job.retry, job.limits)), state
+        )
         if decision.targets is not None:
             new = model.q_from_dict(decision.targets)
             assert np.max(np.abs(new[:7] - q[:7])) <= math.radians(15.0) + 1e-12
@@ -212,7 +214,8 @@ def test_fingertips_reach_their_goals_palm_down_inside_the_box(
             state = RobotState(q.copy(), q.copy(), True)
         job = decision.job
     for link, goal in control.goals():
-        assert np.linalg.norm(model.frame_pose(q, link)[0] - np.array(goal)) < 0.002
+        distance = np.linalg.norm(model.frame_pose(q, link)[0] - np.array(goal))
+        assert distance <= FINGERTIP_TOLERANCE.position + 1e-9
     position, rotation = model.frame_pose(q, "palm")
     assert math.degrees(palm_tilt(rotation)) < 10.0
     for value, (low, high) in zip(position, settings.arm.safe_box, strict=True):

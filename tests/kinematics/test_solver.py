@@ -88,6 +88,35 @@ def test_the_tolerance_decides_when_a_goal_is_reached(model: RobotModel, solver:
     assert moved <= 0.001 and not np.array_equal(_q(model, tight), q)
 
 
+def test_limits_keep_the_whole_search_within_them(model: RobotModel, solver: IKSolver) -> None:
+    """With the arm joints bounded to 0.2 rad around the seed, a far pose goal gets an answer
+    inside the bounds (approximate: the nearest the search found), where without them the
+    solver goes all the way; a bound beyond a joint's own limit stops at that limit, and an
+    unknown joint is refused."""
+    q = model.home()
+    target = _arm_config(model, np.random.default_rng(3))
+    fields = {
+        "joints": list(ARM_JOINTS),
+        "seed": model.to_dict(q),
+        "pose_goals": [_flange_goal(model, target)],
+        "approximate": True,
+    }
+    request = IKRequest.model_validate(fields)
+    window = {name: (float(q[i]) - 0.2, float(q[i]) + 0.2) for i, name in enumerate(ARM_JOINTS)}
+    window["lwr_arm_0_joint"] = (float(q[0]) - 0.2, 10.0)  # beyond the joint's own limit
+    free = solver.solve(request)
+    bounded = solver.solve(request, limits=window)
+    assert free.ok and np.abs(_q(model, free)[:7] - q[:7]).max() > 0.2
+    assert not bounded.ok
+    arm = _q(model, bounded)[:7]
+    for i, name in enumerate(ARM_JOINTS):
+        low, high = window[name]
+        assert max(low, model.lower[i]) - 1e-12 <= arm[i] <= min(high, model.upper[i]) + 1e-12
+    assert bounded.position_error > free.position_error
+    with pytest.raises(UnknownJointError, match="nosuchjoint"):
+        solver.solve(request, limits={"nosuchjoint": (0.0, 1.0)})
+
+
 def _hand_config(model: RobotModel, rng: np.random.Generator) -> np.ndarray:
     q = model.home()
     q[:7] += rng.uniform(-0.3, 0.3, 7)

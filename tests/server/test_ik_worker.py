@@ -82,6 +82,17 @@ def test_process_answers_arrive_with_the_same_bits(worker: ProcessIK) -> None:
     assert worker.idle
 
 
+def test_a_jobs_limits_reach_the_worker(worker: ProcessIK) -> None:
+    """A job's joint limits bound the worker's answer as they bound the solver here."""
+    limits = {name: (-0.05, 0.05) for name in ARM_JOINTS}
+    job = IKJob("arm", 1, 0, _request(0.3), limits)
+    worker.post(job)
+    (answer,) = _collect(worker, 1)
+    expected = IKSolver(RobotModel.build()).solve(job.request, limits=limits)
+    assert answer.response.solution == expected.solution
+    assert all(abs(answer.response.solution[name]) <= 0.05 for name in ARM_JOINTS)
+
+
 def test_latest_goal_wins_and_nothing_waits(worker: ProcessIK) -> None:
     """While the worker is busy with a long job, posting returns at once and collecting finds
     nothing yet; of three jobs posted meanwhile only the last is solved after the long one."""
