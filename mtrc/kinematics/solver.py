@@ -77,6 +77,9 @@ from mtrc.kinematics.problem import (
 from mtrc.kinematics.request import IKErrorCode, IKRequest, IKResponse
 from mtrc.names import ALL_JOINTS, COUPLED_J1
 
+JointLimits: TypeAlias = Mapping[str, tuple[float, float]]
+"""Narrower limits for some joints, for one answer: {name: (lower, upper)} [rad]."""
+
 NOMINAL_EVALUATION_S: Final = 32e-6
 """The nominal cost of one evaluation [s]: ``timeout`` buys ``timeout / NOMINAL_EVALUATION_S``
 evaluations, on any machine (the default 5 ms buys 156). It is about what one evaluation of
@@ -84,9 +87,6 @@ the arm-only problem costs on the 2-core Xeon the benchmarks ran on, so there a 
 roughly kept in wall time too."""
 GUARD_FACTOR: Final = 20.0
 GUARD_OFFSET_S: Final = 0.05
-JointLimits: TypeAlias = Mapping[str, tuple[float, float]]
-"""Narrower limits for some joints, for one answer: {name: (lower, upper)} [rad]."""
-
 VARIABLE_CACHE: Final = 64
 """Variable layouts (sets of moving joints) kept between requests."""
 RETRY_SPREAD: Final = 0.02
