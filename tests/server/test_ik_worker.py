@@ -4,7 +4,7 @@ posting and collecting never wait for the solver, and inline mode answers at onc
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection
 
 import pytest
@@ -129,10 +129,10 @@ def _dying_worker(conn: Connection) -> None:
     raise SystemExit(3)
 
 
-def test_a_dead_worker_is_replaced_and_its_job_answered_as_failed() -> None:
-    """If the worker process dies, the job it had is answered as failed (it moves nothing) and
-    a new worker takes over."""
-    ik = ProcessIK(target=_dying_worker)
+def _one_job_answered_as_failed(target: Callable[[Connection], None]) -> int:
+    """Post one job to a ``ProcessIK`` running ``target``; check that it is answered as failed
+    with its seed (nothing moves); the worker's restarts."""
+    ik = ProcessIK(target=target)
     ik.start()
     try:
         job = _job(1, _request(0.05))
@@ -141,9 +141,15 @@ def test_a_dead_worker_is_replaced_and_its_job_answered_as_failed() -> None:
         assert [a.job for a in answers] == [job]
         assert not answers[0].response.ok
         assert answers[0].response.solution == job.request.seed
-        assert ik.restarts == 1
+        return ik.restarts
     finally:
         ik.close()
+
+
+def test_a_dead_worker_is_replaced_and_its_job_answered_as_failed() -> None:
+    """If the worker process dies, the job it had is answered as failed (it moves nothing) and
+    a new worker takes over."""
+    assert _one_job_answered_as_failed(_dying_worker) == 1
 
 
 def _confused_worker(conn: Connection) -> None:
@@ -159,17 +165,7 @@ def _confused_worker(conn: Connection) -> None:
 def test_an_answer_to_another_job_moves_nothing() -> None:
     """An answer whose job number is not the job in flight's (never expected) is not taken
     for it: the job is answered as failed, with its seed (nothing moves)."""
-    ik = ProcessIK(target=_confused_worker)
-    ik.start()
-    try:
-        job = _job(1, _request(0.05))
-        ik.post(job)
-        answers = _collect(ik, 1)
-        assert [a.job for a in answers] == [job]
-        assert not answers[0].response.ok
-        assert answers[0].response.solution == job.request.seed
-    finally:
-        ik.close()
+    assert _one_job_answered_as_failed(_confused_worker) == 0
 
 
 def test_post_before_start_is_an_error() -> None:
