@@ -5,7 +5,8 @@ pure parts for a given ``Clock``: the ``GestureParser``, the synergy control, th
 and the fingertip mapping, the IK mailbox, the ``AxisManager`` and the robot backends. The
 websocket layer (``session.py``) and ``mtrc replay`` drive it through the same few calls:
 ``start``, ``handle(message, now)``, ``poll(now)``, ``next_due``, ``controller_lost``, ``state``,
-``welcome`` and ``close``. Times ``now`` are seconds on the Runtime's clock.
+``welcome`` and ``close``; the server's drive task (``drive.py``) also waits on
+``answer_signal``. Times ``now`` are seconds on the Runtime's clock.
 
 Time (``poll``): the AxisManager ticks at ``axes.rate_hz`` on a grid ``t0 + k / rate_hz`` from
 ``start``; ``poll(now)`` runs every tick due at or before ``now`` in whole ticks, each after the
