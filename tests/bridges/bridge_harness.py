@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable
 from typing import IO, Any
 
+import pytest
+
 from mtrc.clock import Clock, MonotonicClock
 from mtrc.names import ARM_JOINTS, COUPLED_J1, HAND_JOINTS
 from mtrc.robot.axes import AxisManager, AxisSpec
@@ -186,3 +188,28 @@ def check_silent_robot_is_lost_and_reinitialised(
     assert driver.run_until(lambda: axes.status == "ok")
     assert axes.snapshot().samples == axes.init_samples
     assert abs(axes.snapshot().as_dict("target")["FFJ3"] - 0.5) < 1e-9
+
+
+def check_goals_arrive(
+    bridge: RobotBackend, peer: Peer, measure: Callable[[], dict[str, float]]
+) -> None:
+    """A command to every joint reaches ``peer``: arm goals with 7 entries (positions, zero
+    velocities, the lab's accelerations, the arm's speed limits), hand goals with ``rh_``
+    names; the robot then reports the commanded positions (``measure``: every joint's newest
+    measured value)."""
+    command = {name: 0.01 * i for i, name in enumerate(bridge.joints)}
+
+    def delivered() -> bool:  # the first goals may precede the connection: repeat, as ticks do
+        bridge.send(command)
+        return bool(peer.received("arm")) and bool(peer.received("hand"))
+
+    assert wait_for(delivered)
+    arm = peer.received("arm")[-1]
+    assert arm["position"] == [command[j] for j in ARM_JOINTS]
+    assert arm["velocity"] == [0.0] * 7
+    assert arm["max_acceleration"] == [0.3, 0.3, 0.5, 0.5, 0.5, 0.5, 0.5]
+    assert arm["max_velocity"] == list(ARM_VELOCITY)
+    hand = peer.received("hand")[-1]
+    assert hand["name"] == [f"rh_{s.name}" for s in HAND_SPECS]
+    assert hand["position"] == [command[s.name] for s in HAND_SPECS]
+    assert wait_for(lambda: measure() == pytest.approx(command))

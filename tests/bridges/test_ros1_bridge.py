@@ -16,10 +16,10 @@ from pathlib import Path
 import pytest
 from bridge_harness import (
     ARM_SPECS,
-    ARM_VELOCITY,
     HAND_SPECS,
     WAIT_S,
     Peer,
+    check_goals_arrive,
     check_silent_robot_is_lost_and_reinitialised,
     free_port,
     wait_for,
@@ -27,7 +27,6 @@ from bridge_harness import (
 
 from mtrc.bridge_settings import Ros1BridgeSettings
 from mtrc.clock import MonotonicClock
-from mtrc.names import ARM_JOINTS
 from mtrc.robot.bridges.common import BridgeConnectionError
 from mtrc.robot.bridges.ros1 import Ros1Bridge, master_knows
 from mtrc.robot.bridges.ros1_msgs import RML_MSG_FILE, import_ros
@@ -177,22 +176,7 @@ def test_commands_arrive_at_the_robot_and_its_joint_states_come_back(
     assert measured["lwr_arm_3_joint"] == pytest.approx(0.1)
     assert measured["FFJ3"] == pytest.approx(0.2)
 
-    command = {name: 0.01 * i for i, name in enumerate(bridge.joints)}
-
-    def delivered() -> bool:  # the first goals may precede the connection: repeat, as ticks do
-        bridge.send(command)
-        return bool(peer.received("arm")) and bool(peer.received("hand"))
-
-    assert wait_for(delivered)
-    arm = peer.received("arm")[-1]
-    assert arm["position"] == [command[j] for j in ARM_JOINTS]
-    assert arm["velocity"] == [0.0] * 7
-    assert arm["max_acceleration"] == [0.3, 0.3, 0.5, 0.5, 0.5, 0.5, 0.5]
-    assert arm["max_velocity"] == list(ARM_VELOCITY)
-    hand = peer.received("hand")[-1]
-    assert hand["name"] == [f"rh_{s.name}" for s in HAND_SPECS]
-    assert hand["position"] == [command[s.name] for s in HAND_SPECS]
-    assert wait_for(lambda: measure_all(bridge) == pytest.approx(command))
+    check_goals_arrive(bridge, peer, lambda: measure_all(bridge))
 
 
 def test_a_silent_robot_is_lost_and_the_axis_manager_starts_afresh(
