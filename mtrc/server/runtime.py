@@ -13,7 +13,10 @@ Time (``poll``): the AxisManager ticks at ``axes.rate_hz`` on a grid ``t0 + k / 
 backends' samples up to its time have been measured and the heartbeat watchdog has been checked
 at its time; it sends its commands to the backends, and then the IK controls may ask for their
 next leg (``GoalTracker.poll``). Then the samples up to ``now`` are measured, IK answers are
-taken in, and the ends of gesture settle locks are passed on.
+taken in, and the ends of gesture settle locks are passed on. The watchdog is checked on the
+ticks and when a message arrives (``handle``), never at the moment ``poll`` happens to be
+called: the live server and a replay of its log (which polls at the messages' receive times
+only) then stop the robot at the same moment.
 
 Interlock (PROTOCOL.md): the robot may move only while the controller holds the interlock.
 The robot stops (targets and current targets := measured, new targets refused, pending IK goals
@@ -342,12 +345,9 @@ class Runtime:
         return self._ik.answer_signal()
 
     def next_due(self) -> float:
-        """When ``poll`` should be called next [s]: the next tick, the heartbeat deadline or
-        the end of a gesture's settle lock, whichever is first."""
+        """When ``poll`` should be called next [s]: the next tick or the end of a gesture's
+        settle lock, whichever is first (the heartbeat watchdog is checked on the ticks)."""
         due = [self._next_tick()]
-        deadline = self._beat_deadline()
-        if deadline is not None:
-            due.append(deadline)
         unlock = self._parser.next_unlock()
         if unlock is not None:
             due.append(unlock)
@@ -359,12 +359,11 @@ class Runtime:
             raise RuntimeError("the Runtime is not started; call start() first")
         while self._next_tick() <= now + _TICK_EPS:
             t = self._next_tick()
-            self._watchdog(t)
             self._measure(t)
+            self._watchdog(t)
             self._ticks += 1
             self._send(self.axes.tick().commands)
             self._poll_controls()
-        self._watchdog(now)
         self._measure(now)
         self._take_ik_answers()
         self._poll_controls()
@@ -463,7 +462,7 @@ class Runtime:
     def _watchdog(self, now: float) -> None:
         """Stop the robot if the controller's heartbeats have stopped by ``now``."""
         deadline = self._beat_deadline()
-        if deadline is not None and now >= deadline:
+        if deadline is not None and now + _TICK_EPS >= deadline:
             self._release()
 
     def _release(self) -> None:
@@ -501,6 +500,7 @@ class Runtime:
             BadMessageError: the message cannot apply (e.g. a joint that takes no targets);
                 nothing changed.
         """
+        self._watchdog(now)
         if isinstance(message, Hello):
             self._hello(message, now)
         elif isinstance(message, Control):

@@ -265,6 +265,22 @@ def test_heartbeat_loss_stops_the_robot_after_250_ms(page: Page) -> None:
     assert page.runtime.interlock
 
 
+def test_the_watchdog_judges_on_ticks_and_messages_so_a_replay_agrees(page: Page) -> None:
+    """The heartbeat watchdog stops the robot on the first AxisManager tick or message after the
+    deadline, never at the moment the server's drive task happens to poll: so a replay of the
+    log (which polls only at the messages' receive times) stops it at the same moment."""
+    page.engage()
+    page.wait(0.2)
+    beat = page.last_beat + 0.003  # off the 10 ms grid
+    page.at(beat)
+    page.send("heartbeat")
+    page.runtime.poll(beat + HEARTBEAT_TIMEOUT_S + 0.001)  # past the deadline, between ticks
+    assert page.runtime.interlock
+    page.clock.set(beat + HEARTBEAT_TIMEOUT_S + 0.002)
+    page.send("heartbeat")  # a message past the deadline: judged first, so too late
+    assert not page.runtime.interlock
+
+
 def test_a_closed_socket_stops_the_robot_and_lifts_the_fingers(page: Page) -> None:
     """``controller_lost``: the robot stops, the interlock reads false, no gesture is left."""
     page.send("mode", mode="synergy_absolute")
@@ -456,7 +472,7 @@ def test_fingertips_follow_the_fingers(page: Page, model: RobotModel) -> None:
 
 def test_poll_runs_whole_ticks_and_next_due_is_the_next_tick(page: Page) -> None:
     """``poll`` catches up in whole ticks at axes.rate_hz; ``next_due`` is the next tick, or an
-    earlier heartbeat deadline or settle-lock end."""
+    earlier settle-lock end."""
     page.engage()
     page.send("axis", joint="FFJ3", velocity=1.0)
     t0 = page.clock.now()
@@ -584,17 +600,20 @@ def test_close_holds_the_robot_and_closes_the_backends(model: RobotModel) -> Non
 
 def test_ik_in_a_worker_process_moves_the_arm(model: RobotModel) -> None:
     """With the IK in its worker process (the live server's set-up) a tele-op step is answered
-    through ``poll`` and the arm's targets change; ``close`` ends the worker."""
-    from mtrc.clock import MonotonicClock
-
-    clock = MonotonicClock()
+    through ``poll`` and the arm's targets change; ``close`` ends the worker. The Runtime's
+    clock is virtual, 10 ms per round, so a loaded machine cannot starve the heartbeats."""
+    clock = VirtualClock(0.0)
     runtime = Runtime(load_settings(), clock, model=model)
     runtime.start()
+
+    def beat() -> None:
+        clock.set(clock.now() + 0.01)
+        runtime.poll(clock.now())
+        runtime.handle(parse_client_message('{"type":"heartbeat","t":0}'), clock.now())
+
     try:
-        deadline = time.monotonic() + 5.0
-        while not runtime.axes.initialized and time.monotonic() < deadline:
-            runtime.poll(clock.now())
-            time.sleep(0.01)
+        while not runtime.axes.initialized:
+            beat()
         runtime.handle(
             parse_client_message('{"type":"interlock","t":0,"engaged":true}'), clock.now()
         )
@@ -602,9 +621,8 @@ def test_ik_in_a_worker_process_moves_the_arm(model: RobotModel) -> None:
         runtime.handle(parse_client_message('{"type":"arm","t":0,"step":[0.01,0,0]}'), clock.now())
         deadline = time.monotonic() + 120.0
         while runtime.state()["ik"] is None and time.monotonic() < deadline:
-            runtime.handle(parse_client_message('{"type":"heartbeat","t":0}'), clock.now())
-            runtime.poll(clock.now())
-            time.sleep(0.01)
+            beat()
+            time.sleep(0.01)  # the worker process solves meanwhile
         assert runtime.state()["ik"]["ok"] is True
         assert runtime.axes.snapshot().target[: len(ARM_JOINTS)] != before
     finally:
