@@ -108,7 +108,7 @@ def _ik(args: argparse.Namespace) -> int:
         )
     except OSError as error:
         raise BadMessageError(f"cannot read {args.file}: {error.strerror}") from error
-    solver = IKSolver(RobotModel.build())
+    solver = IKSolver(RobotModel.build(), wall_clock_guard=False)
     bad: list[int] = []
     with contextlib.nullcontext() if stream is sys.stdin else stream:
         for number, line in enumerate(stream, start=1):

@@ -150,7 +150,7 @@ class PostureSolver:
     def __init__(self, model: RobotModel | None = None) -> None:
         self.model = model if model is not None else RobotModel.build()
         self.hand = Hand(self.model)
-        self.ik = IKSolver(self.model)
+        self.ik = IKSolver(self.model, wall_clock_guard=False)
 
     def request(self, grasp: GraspModel, values: Mapping[str, float]) -> IKRequest:
         """The IK request of one object instance (module docstring, step 3)."""

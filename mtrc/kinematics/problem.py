@@ -150,7 +150,7 @@ class Problem:
         frame_ids: Sequence[int],
         secondary: Sequence[JointGoal],
         budget: int,
-        guard_s: float,
+        guard_s: float | None,
     ) -> None:
         """Args:
         model, data: the robot and a pinocchio data of it for this problem's use.
@@ -159,7 +159,9 @@ class Problem:
         goals: the primary goals; ``frame_ids[i]`` is the model frame of ``goals[i].link``.
         secondary: the secondary goals, on ``x``.
         budget: the number of evaluations allowed.
-        guard_s: the wall-clock guard [s]: past it, evaluations stop and ``guard_fired`` is set.
+        guard_s: the wall-clock guard [s]: past it, evaluations stop and ``guard_fired`` is set;
+            None: no guard, the budget alone ends the search (offline callers: the answer then
+            never depends on how busy the machine is).
         """
         self.model = model
         self._pm = model.pin_model
@@ -175,7 +177,7 @@ class Problem:
         """An answer within tolerance was found and vetoed because it collides."""
         self.best: Point | None = None
         """The lowest-cost evaluated point that misses some goal (the approximate answer)."""
-        self._deadline = time.perf_counter() + guard_s
+        self._deadline = math.inf if guard_s is None else time.perf_counter() + guard_s
         self._lower = variables.lower
         self._upper = variables.upper
         self._selection = variables.selection

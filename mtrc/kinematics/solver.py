@@ -27,8 +27,10 @@ seed does anyway; centering and limit avoidance pull in the primary goals' null 
 MoveIt; the search simply goes on, since a restart from the seed would repeat itself). The
 search stops at the first answer within tolerance (with ``avoid_collisions``, also free of
 collisions: a colliding answer is set aside, costs ``COLLISION_CHECK_EVALUATIONS``, and the
-search goes on) or when the budget is spent. A wall-clock guard of ``GUARD_FACTOR`` x that
-time + ``GUARD_OFFSET_S`` only protects against a stalled machine. There are no threads;
+search goes on) or when the budget is spent. In the live server's worker a wall-clock guard of
+``GUARD_FACTOR`` x that time + ``GUARD_OFFSET_S`` protects against a stalled machine; offline
+solvers (``IKSolver(model, wall_clock_guard=False)``: replay, the synergy build, ``mtrc ik``)
+have none, so their answers never depend on the machine's load. There are no threads;
 random numbers come from a PCG64 generator seeded with the request's canonical hash and the
 retry number (``IKRequest.digest``), created only if the global phase runs. So one request
 gives the same answer, bit for bit, in any process, unless the guard fired.
@@ -99,10 +101,20 @@ def evaluation_budget(timeout: float, attempts: int = 1) -> int:
 
 
 class IKSolver:
-    """Solves ``IKRequest``s on one robot model. Not thread-safe (one pinocchio data)."""
+    """Solves ``IKRequest``s on one robot model. Not thread-safe (one pinocchio data).
 
-    def __init__(self, model: RobotModel) -> None:
+    Args:
+        model: the robot.
+        wall_clock_guard: stop a search that runs ``GUARD_FACTOR`` x its timeout (plus
+            ``GUARD_OFFSET_S``) of wall time, answering ``STALLED`` (the live server's worker,
+            where a stalled machine must not hold the arm). False for offline callers (replay,
+            the synergy build, ``mtrc ik``): the budget of work alone ends a search, so the
+            answer depends on the request alone, however busy the machine is.
+    """
+
+    def __init__(self, model: RobotModel, wall_clock_guard: bool = True) -> None:
         self.model = model
+        self.wall_clock_guard = wall_clock_guard
         self._data = model.pin_model.createData()
         self._index = {name: model.index(name) for name in ALL_JOINTS}
         self._frames: dict[str, int] = {}
@@ -194,7 +206,7 @@ class IKSolver:
             frame_ids,
             [g for g in secondary if g.weight > 0.0],
             evaluation_budget(request.timeout, request.attempts),
-            GUARD_FACTOR * seconds + GUARD_OFFSET_S,
+            GUARD_FACTOR * seconds + GUARD_OFFSET_S if self.wall_clock_guard else None,
         )
 
     def _frame(self, link: str) -> int:

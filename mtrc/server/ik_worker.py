@@ -130,7 +130,9 @@ class InlineIK:
     """
 
     def __init__(self, model: RobotModel | None = None) -> None:
-        self._solver = IKSolver(model if model is not None else RobotModel.build())
+        self._solver = IKSolver(
+            model if model is not None else RobotModel.build(), wall_clock_guard=False
+        )
         self._answers: list[IKAnswer] = []
 
     def start(self) -> None:

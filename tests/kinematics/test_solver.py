@@ -437,6 +437,23 @@ def test_stalled_machine_guard_is_reported(
     assert response.evaluations == 0
 
 
+def test_an_offline_solver_answers_the_same_on_a_stalled_machine(
+    model: RobotModel, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Without the wall-clock guard (replay, the synergy build, ``mtrc ik``) a machine so busy
+    that the guard would fire at once still gets the full answer, the same bits as an idle one."""
+    request = {
+        "joints": list(ARM_JOINTS),
+        "pose_goals": [_flange_goal(model, _arm_config(model, np.random.default_rng(1)))],
+    }
+    idle = _solve(IKSolver(model, wall_clock_guard=False), **request)
+    monkeypatch.setattr(solver_module, "GUARD_FACTOR", 0.0)
+    monkeypatch.setattr(solver_module, "GUARD_OFFSET_S", -1.0)
+    busy = _solve(IKSolver(model, wall_clock_guard=False), **request)
+    assert busy.ok and busy.error_code == IKErrorCode.SUCCESS
+    assert busy.solution == idle.solution and busy.evaluations == idle.evaluations
+
+
 def test_avoid_collisions_rejects_answers_inside_the_table(
     model: RobotModel, solver: IKSolver
 ) -> None:
