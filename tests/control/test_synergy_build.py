@@ -30,6 +30,7 @@ from mtrc.control.synergy_build import (
 )
 from mtrc.kinematics.model import RobotModel
 
+FloatArray = npt.NDArray[np.float64]
 COMMITTED = default_directory()
 FILES = [f"g{k}{kind}.txt" for k in range(1, 9) for kind in ("mean", "vecs")] + ["README.md"]
 STATED_SHARE = 0.90
@@ -164,17 +165,46 @@ def test_readme_variance_table_matches_the_files() -> None:
             assert float(share) == pytest.approx(expected, abs=0.051)
 
 
+NUMBER = re.compile(r"-?\d+(?:\.\d+)?")
+ACROSS_CPUS_MEAN_DEG = 1.5
+"""How far a rebuilt mean posture may lie from the committed one on another CPU [deg]: the
+IK's search is chaotic, and another CPU's linear-algebra kernels round differently (an AMD
+EPYC rebuild of the Intel-built data differed by at most 0.65 deg)."""
+ACROSS_CPUS_SHARE = 2.5
+"""... and a README figure (variance shares [%], ranges [deg]): observed at most 1.4."""
+ACROSS_CPUS_ANGLE_DEG = 6.0
+"""... and the first synergy's direction, and two of the three directions that the first three
+synergies span [deg] (their two smallest principal angles): observed at most 3.2. Single later
+synergies may turn further within that space, or out of it, where neighbouring variances are
+close (observed 19 deg)."""
+
+
+def _principal_angles_deg(a: FloatArray, b: FloatArray) -> FloatArray:
+    """The principal angles between the column spaces of orthonormal ``a`` and ``b`` [deg]."""
+    cosines = np.linalg.svd(a.T @ b, compute_uv=False)
+    return np.degrees(np.arccos(np.clip(cosines, -1.0, 1.0)))
+
+
 def test_committed_data_are_what_the_build_makes(tmp_path: Path, model: RobotModel) -> None:
-    """`mtrc synergies build` rebuilds the committed data: the same means and eigenvectors
-    (within 1e-6 deg) and the same README (rebuild the data when the IK or the objects
-    change)."""
+    """`mtrc synergies build` rebuilds the committed data (rebuild them when the IK or the
+    objects change): the same README but for its figures, and the same synergies, each within
+    a tolerance that holds across CPUs (the same machine writes the same bytes, tested below)."""
     build_synergies(tmp_path, model=model)
-    assert (tmp_path / "README.md").read_text() == (COMMITTED / "README.md").read_text()
+    fresh_text = (tmp_path / "README.md").read_text()
+    shipped_text = (COMMITTED / "README.md").read_text()
+    assert NUMBER.sub("#", fresh_text) == NUMBER.sub("#", shipped_text)
+    fresh_numbers = [float(n) for n in NUMBER.findall(fresh_text)]
+    shipped_numbers = [float(n) for n in NUMBER.findall(shipped_text)]
+    assert np.abs(np.subtract(fresh_numbers, shipped_numbers)).max() <= ACROSS_CPUS_SHARE
     fresh = load_synergy_set(tmp_path)
     shipped = load_synergy_set(COMMITTED)
     for name in SYNERGY_TITLES:
-        assert np.abs(fresh[name].mean - shipped[name].mean).max() < 1e-6, name
-        assert np.abs(fresh[name].vecs - shipped[name].vecs).max() < 1e-6, name
+        new, old = fresh[name], shipped[name]
+        assert np.abs(new.mean - old.mean).max() <= ACROSS_CPUS_MEAN_DEG, name
+        first = _principal_angles_deg(new.vecs[:, :1], old.vecs[:, :1])
+        space = _principal_angles_deg(new.vecs[:, :3], old.vecs[:, :3])
+        assert first.max() <= ACROSS_CPUS_ANGLE_DEG, name
+        assert np.sort(space)[:2].max() <= ACROSS_CPUS_ANGLE_DEG, name
 
 
 # --- the build -------------------------------------------------------------------------------
