@@ -2,7 +2,8 @@
 
 Two kinds, as in BioIK (seed Table 4.1; BioIK's goal_types.h):
 
-- **Primary** goals (``FrameGoal``: ``PositionGoal``, ``OrientationGoal``, ``PoseGoal``) act on
+- **Primary** goals (``FrameGoal``: ``PositionGoal``, ``OrientationGoal``, ``PoseGoal``,
+  ``DirectionGoal``) act on
   one link's pose in the world frame and decide success: each must be within its tolerance.
 - **Secondary** goals (``JointGoal``: ``MinimalDisplacementGoal``, ``AvoidJointLimitsGoal``,
   ``CenterJointsGoal``) act on the joint values and only shape the answer; they never block
@@ -18,6 +19,7 @@ J2), computed from the link's ``LOCAL_WORLD_ALIGNED`` 6 x n Jacobian ``J`` (rows
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import Final
 
@@ -49,6 +51,8 @@ class FrameGoal(ABC):
 
     rows: int
     blocks: tuple[str, ...]
+    kind: str
+    """``position``, ``orientation``, ``pose`` or ``direction`` (``cost.GOAL_KINDS``)."""
 
     def __init__(
         self, link: str, weight: float, position_tolerance: float, orientation_tolerance: float
@@ -92,6 +96,7 @@ class PositionGoal(FrameGoal):
     Residual ``p - target`` [m]; error: its length [m].
     """
 
+    kind = "position"
     rows = 3
     blocks = ("position",)
 
@@ -127,6 +132,7 @@ class OrientationGoal(FrameGoal):
     the target onto the frame; error: its length, the rotation angle [rad].
     """
 
+    kind = "orientation"
     rows = 3
     blocks = ("orientation",)
 
@@ -172,6 +178,7 @@ class PoseGoal(FrameGoal):
     Residual: the position residual (3,) [m] then the orientation residual (3,) [rad].
     """
 
+    kind = "pose"
     rows = 6
     blocks = ("position", "orientation")
 
@@ -204,6 +211,87 @@ class PoseGoal(FrameGoal):
     def jacobian(self, R: Array, J: Array) -> Array:
         """The two goals' Jacobians stacked."""
         return np.concatenate((J[:3], self._orientation.jacobian(R, J)))
+
+
+class DirectionGoal(FrameGoal):
+    """Point the axis ``axis`` of ``link`` (its own frame) along the world ``direction``, within
+    ``max_angle`` [rad] (BioIK's DirectionGoal; with ``max_angle`` > 0 its ConeGoal).
+
+    With ``v = R axis`` (world) and the cone of half-angle ``max_angle`` about ``direction``,
+    the residual is ``v - c`` (3,): ``c`` is the unit vector of the cone nearest to ``v`` (``v``
+    itself inside the cone, so the residual is 0 there). Its length is the chord
+    ``2 sin(e / 2)`` of the angle ``e`` by which ``v`` lies outside the cone; the error is ``e``
+    [rad], compared with the orientation tolerance. The Jacobian treats ``c`` as fixed (the
+    nearest point moves with ``v``, but a Gauss-Newton step towards it is a step into the cone).
+    """
+
+    kind = "direction"
+    rows = 3
+    blocks = ("orientation",)
+
+    def __init__(
+        self,
+        link: str,
+        axis: tuple[float, float, float],
+        direction: tuple[float, float, float],
+        max_angle: float,
+        weight: float,
+        tolerance: float,
+    ) -> None:
+        super().__init__(link, weight, np.inf, tolerance)
+        self.axis: Array = _unit(np.array(axis, dtype=np.float64))
+        self.direction: Array = _unit(np.array(direction, dtype=np.float64))
+        self.max_angle = float(max_angle)
+        self._cos = math.cos(self.max_angle)
+        self._sin = math.sin(self.max_angle)
+
+    @property
+    def block_weights(self) -> tuple[float, ...]:
+        """``(weight * ORIENTATION_SCALE,)``."""
+        return (self.weight * ORIENTATION_SCALE,)
+
+    def residual(self, p: Array, R: Array) -> Array:
+        """``v - c`` with ``v = R axis`` and ``c`` the cone's nearest unit vector."""
+        v: Array = R @ self.axis
+        d = self.direction
+        along = float(v @ d)
+        if along >= self._cos:
+            return np.zeros(3)  # inside the cone (or on its axis)
+        side = v - along * d
+        norm = float(np.sqrt(side @ side))
+        if norm < 1e-12:  # v = -d: every boundary direction is nearest; take a fixed one
+            side = _any_perpendicular(d)
+            norm = 1.0
+        c = self._cos * d + (self._sin / norm) * side
+        r: Array = v - c
+        return r
+
+    def errors(self, r: Array) -> tuple[float, float]:
+        """(0, angle outside the cone [rad]) from the chord ``|r|``."""
+        chord = min(float(np.sqrt(r @ r)), 2.0)
+        return 0.0, 2.0 * math.asin(0.5 * chord)
+
+    def jacobian(self, R: Array, J: Array) -> Array:
+        """``d v / d q = -[v]_x J_angular`` (a world angular velocity ``w`` moves ``v`` by
+        ``w x v``)."""
+        x, y, z = (R @ self.axis).tolist()
+        skew_t = np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])  # [v]_x transposed
+        out: Array = skew_t @ J[3:]
+        return out
+
+
+def _unit(v: Array) -> Array:
+    norm = float(np.sqrt(v @ v))
+    if not norm > 1e-9:
+        raise ValueError("a direction of (near) zero length cannot be normalised")
+    out: Array = v / norm
+    return out
+
+
+def _any_perpendicular(d: Array) -> Array:
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    side = np.cross(d, helper)
+    return _unit(side)
 
 
 class JointGoal(ABC):

@@ -8,7 +8,9 @@ clipped into J1's limits) when that J2 moves. All other joints stay at the start
 frames (pinocchio ``computeFrameJacobian`` per frame, or one ``computeJointJacobians`` pass
 when there are ``JOINT_PASS_FRAMES`` frames or more) and the goals' residuals. Every phase of the
 solver pays for its work in evaluations and stops when the budget is spent: that, not the wall
-clock, bounds the work, so the same request gives the same answer in any process.
+clock, bounds the work, so the same request gives the same answer in any process. The budget
+itself comes from the request's timeout and structure (``cost``); ``frame_joints`` says how many
+joints one evaluation's kinematics pass walks.
 """
 
 from __future__ import annotations
@@ -27,9 +29,6 @@ from numpy.typing import NDArray
 from mtrc.kinematics.goals import Array, FrameGoal, JointGoal, MinimalDisplacementGoal
 from mtrc.kinematics.model import RobotModel
 
-COLLISION_CHECK_EVALUATIONS: Final = 4
-"""The budget a collision check costs, in evaluations (one check of all arm, hand and table
-shape pairs takes about as long as four evaluations)."""
 JOINT_PASS_FRAMES: Final = 3
 """From this many goal frames on, one all-joint Jacobian pass beats one pass per frame."""
 
@@ -151,6 +150,7 @@ class Problem:
         secondary: Sequence[JointGoal],
         budget: int,
         guard_s: float | None,
+        collision_evaluations: int = 1,
     ) -> None:
         """Args:
         model, data: the robot and a pinocchio data of it for this problem's use.
@@ -159,6 +159,7 @@ class Problem:
         goals: the primary goals; ``frame_ids[i]`` is the model frame of ``goals[i].link``.
         secondary: the secondary goals, on ``x``.
         budget: the number of evaluations allowed.
+        collision_evaluations: what a collision check costs, in evaluations.
         guard_s: the wall-clock guard [s]: past it, evaluations stop and ``guard_fired`` is set;
             None: no guard, the budget alone ends the search (offline callers: the answer then
             never depends on how busy the machine is).
@@ -171,6 +172,7 @@ class Problem:
         self.q_base = q_base
         self.secondary = list(secondary)
         self.budget = int(budget)
+        self.collision_evaluations = int(collision_evaluations)
         self.evaluations = 0
         self.guard_fired = False
         self.collided = False
@@ -217,6 +219,10 @@ class Problem:
     def n(self) -> int:
         """The number of variables."""
         return self.variables.n
+
+    def charge_collision_check(self) -> None:
+        """Spend a collision check's cost on the budget."""
+        self.charge(self.collision_evaluations)
 
     def clip(self, x: Array) -> Array:
         """``x`` clipped into the variables' limits."""

@@ -61,6 +61,13 @@ def _unit_quaternion(q: tuple[float, float, float, float]) -> tuple[float, float
     return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
 
 
+def _unit_vector(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if not norm > 1e-9:
+        raise ValueError("direction has (near) zero length and cannot be normalised")
+    return (v[0] / norm, v[1] / norm, v[2] / norm)
+
+
 JointName = Annotated[str, AfterValidator(_known_joint)]
 """A joint name of PROTOCOL.md (``mtrc.names.ALL_JOINTS``)."""
 Position = tuple[float, float, float]
@@ -124,6 +131,23 @@ class PoseGoalSpec(_Wire):
     """``{"position": m, "orientation": rad}``, either optional; default: the request's."""
 
 
+Direction = Annotated[tuple[float, float, float], AfterValidator(_unit_vector)]
+"""A direction (normalised on validation); a (near) zero vector is refused."""
+
+
+class DirectionGoalSpec(_Wire):
+    """Point ``link``'s ``axis`` (in its own frame) along the world ``direction``, within
+    ``max_angle`` [rad] (0: exactly; > 0: anywhere inside that cone)."""
+
+    link: str
+    axis: Direction
+    direction: Direction
+    max_angle: Annotated[float, Field(ge=0.0, le=math.pi)] = 0.0
+    weight: Weight = 1.0
+    tolerance: Tol | None = None
+    """The angle the axis may lie outside the cone [rad]; default: ``tolerance.orientation``."""
+
+
 class SecondaryGoalSpec(_Wire):
     """A secondary goal (never blocks success), with its weight (BioIK's yaml weights)."""
 
@@ -149,6 +173,7 @@ class IKRequest(_Wire):
     position_goals: list[PositionGoalSpec] = Field(default_factory=list)
     orientation_goals: list[OrientationGoalSpec] = Field(default_factory=list)
     pose_goals: list[PoseGoalSpec] = Field(default_factory=list)
+    direction_goals: list[DirectionGoalSpec] = Field(default_factory=list)
     minimal_displacement: SecondaryGoalSpec | None = None
     """Prefer answers near the seed, joints weighted by 1 / max velocity (BioIK)."""
     avoid_joint_limits: SecondaryGoalSpec | None = None

@@ -18,16 +18,19 @@
    span-scaled log-uniform Gaussian mutations, recombination, wipeouts, every child polished
    by the same damped least squares.
 
-Primary goals (position, orientation, pose) decide success: each within its tolerance.
+Primary goals (position, orientation, pose, direction) decide success: each within its tolerance.
 Secondary goals never block it: minimal displacement is what the local-first search from the
 seed does anyway; centering and limit avoidance pull in the primary goals' null space.
 
-**Budget.** ``timeout`` x ``attempts`` buys ``evaluation_budget`` evaluations at the nominal
-``NOMINAL_EVALUATION_S`` each (an attempt adds a timeout's worth of search, as in BioIK and
-MoveIt; the search simply goes on, since a restart from the seed would repeat itself). The
-search stops at the first answer within tolerance (with ``avoid_collisions``, also free of
-collisions: a colliding answer is set aside, costs ``COLLISION_CHECK_EVALUATIONS``, and the
-search goes on) or when the budget is spent. In the live server's worker a wall-clock guard of
+**Budget.** ``timeout`` x ``attempts`` of CPU time buys ``evaluation_budget`` evaluations, at
+the cost one evaluation of this request's structure has on the robot (``cost``: a committed
+calibration per goal kind, moving joint and kinematic chain length; an attempt adds a
+timeout's worth of search, as in BioIK and MoveIt; the search simply goes on, since a restart
+from the seed would repeat itself). The budget is counted in evaluations, never read from a
+clock. The search stops at the first answer within tolerance (with ``avoid_collisions``, also
+free of collisions: a colliding answer is set aside, a collision check costs
+``cost.COLLISION_CHECK_US`` of the budget, and the search goes on) or when the budget is
+spent. In the live server's worker a wall-clock guard of
 ``GUARD_FACTOR`` x that time + ``GUARD_OFFSET_S`` protects against a stalled machine; offline
 solvers (``IKSolver(model, wall_clock_guard=False)``: replay, the synergy build, ``mtrc ik``)
 have none, so their answers never depend on the machine's load. There are no threads;
@@ -48,18 +51,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Final, TypeAlias
 
 import numpy as np
 import pinocchio as pin
 
 from mtrc.errors import UnknownJointError
-from mtrc.kinematics import dls
+from mtrc.kinematics import cost, dls
 from mtrc.kinematics.goals import (
     Array,
     AvoidJointLimitsGoal,
     CenterJointsGoal,
+    DirectionGoal,
     FrameGoal,
     JointGoal,
     MinimalDisplacementGoal,
@@ -70,7 +74,7 @@ from mtrc.kinematics.goals import (
 from mtrc.kinematics.memetic import Population
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.problem import (
-    COLLISION_CHECK_EVALUATIONS,
+    JOINT_PASS_FRAMES,
     BudgetSpentError,
     Point,
     Problem,
@@ -82,11 +86,6 @@ from mtrc.names import ALL_JOINTS, COUPLED_J1
 JointLimits: TypeAlias = Mapping[str, tuple[float, float]]
 """Narrower limits for some joints, for one answer: {name: (lower, upper)} [rad]."""
 
-NOMINAL_EVALUATION_S: Final = 32e-6
-"""The nominal cost of one evaluation [s]: ``timeout`` buys ``timeout / NOMINAL_EVALUATION_S``
-evaluations, on any machine (the default 5 ms buys 156). It is about what one evaluation of
-the arm-only problem costs on the 2-core Xeon the benchmarks ran on, so there a timeout is
-roughly kept in wall time too."""
 GUARD_FACTOR: Final = 20.0
 GUARD_OFFSET_S: Final = 0.05
 VARIABLE_CACHE: Final = 64
@@ -95,9 +94,29 @@ RETRY_SPREAD: Final = 0.02
 """Start-point noise per retry, as a fraction of each joint's span."""
 
 
-def evaluation_budget(timeout: float, attempts: int = 1) -> int:
-    """The evaluations a request may spend: ``timeout`` [s] x ``attempts`` / nominal cost."""
-    return max(1, int(timeout * attempts / NOMINAL_EVALUATION_S + 1e-6))
+def evaluation_budget(
+    model: RobotModel,
+    timeout: float,
+    attempts: int,
+    n_variables: int,
+    goals: Sequence[FrameGoal],
+    frame_ids: Sequence[int],
+) -> tuple[int, float]:
+    """(evaluations a request may spend, the cost of one [us]): ``timeout`` [s] x ``attempts``
+    of CPU time at the calibrated cost of one evaluation of this structure (``cost``)."""
+    walked = walked_joints(model, frame_ids)
+    each = cost.evaluation_us(n_variables, walked, [g.kind for g in goals])
+    return cost.evaluation_budget(timeout, attempts, each), each
+
+
+def walked_joints(model: RobotModel, frame_ids: Sequence[int]) -> int:
+    """The joints one evaluation's kinematics pass walks: every joint of the model when one
+    all-joint pass serves ``JOINT_PASS_FRAMES`` frames or more, else each frame's chain."""
+    frames = set(frame_ids)
+    if len(frames) >= JOINT_PASS_FRAMES:
+        return model.nq
+    pm = model.pin_model
+    return sum(len(pm.supports[pm.frames[f].parentJoint]) - 1 for f in frames)
 
 
 class IKSolver:
@@ -149,7 +168,7 @@ class IKSolver:
         found = _search(problem, start, accept, generator)
         answer = found if found is not None or not request.approximate else problem.best
         if found is None and answer is not None and request.avoid_collisions:
-            problem.charge(COLLISION_CHECK_EVALUATIONS)
+            problem.charge_collision_check()
             if self.model.in_collision(problem.to_q(answer.x)):
                 answer = None
         if answer is not None:
@@ -168,6 +187,17 @@ class IKSolver:
             orientation_error=oe,
             evaluations=problem.evaluations,
         )
+
+    def budget(self, request: IKRequest) -> int:
+        """The evaluations ``request`` may spend (``evaluation_budget``)."""
+        return self._compile(request).budget
+
+    def structure(self, request: IKRequest) -> tuple[int, int, list[str]]:
+        """(moving variables, joints walked per evaluation, goal kinds) of ``request``: what
+        its cost per evaluation is computed from (``cost.evaluation_us``)."""
+        problem = self._compile(request)
+        frame_ids = [self._frame(g.link) for g in problem.goals]
+        return problem.n, walked_joints(self.model, frame_ids), [g.kind for g in problem.goals]
 
     # -- compilation -------------------------------------------------------------------------
 
@@ -197,6 +227,9 @@ class IKSolver:
             w = request.center_joints.weight
             secondary.append(CenterJointsGoal(w, variables.lower, variables.upper))
         seconds = request.timeout * request.attempts
+        budget, each_us = evaluation_budget(
+            self.model, request.timeout, request.attempts, variables.n, goals, frame_ids
+        )
         return Problem(
             self.model,
             self._data,
@@ -205,8 +238,9 @@ class IKSolver:
             goals,
             frame_ids,
             [g for g in secondary if g.weight > 0.0],
-            evaluation_budget(request.timeout, request.attempts),
+            budget,
             GUARD_FACTOR * seconds + GUARD_OFFSET_S if self.wall_clock_guard else None,
+            cost.collision_check_evaluations(each_us),
         )
 
     def _frame(self, link: str) -> int:
@@ -229,6 +263,9 @@ class IKSolver:
             tp = tol.position if gt is None or gt.position is None else gt.position
             to = tol.orientation if gt is None or gt.orientation is None else gt.orientation
             goals.append(PoseGoal(g.link, g.position, g.orientation, g.weight, tp, to))
+        for d in request.direction_goals:
+            t = tol.orientation if d.tolerance is None else d.tolerance
+            goals.append(DirectionGoal(d.link, d.axis, d.direction, d.max_angle, d.weight, t))
         return goals, [self._frame(g.link) for g in goals]
 
     def _variables_for(self, joints: tuple[str, ...] | None, fixed: tuple[str, ...]) -> Variables:
@@ -312,7 +349,7 @@ class _CollisionFilter:
 
     def __call__(self, point: Point) -> bool:
         problem = self.problem
-        problem.charge(COLLISION_CHECK_EVALUATIONS)
+        problem.charge_collision_check()
         if self.model.in_collision(problem.to_q(point.x)):
             point.cost = math.inf
             problem.collided = True

@@ -13,6 +13,7 @@ from mtrc.kinematics.goals import (
     ORIENTATION_SCALE,
     AvoidJointLimitsGoal,
     CenterJointsGoal,
+    DirectionGoal,
     FrameGoal,
     MinimalDisplacementGoal,
     OrientationGoal,
@@ -133,3 +134,38 @@ def test_joint_limit_goals_shape(model: RobotModel) -> None:
     assert avoid.residual(np.array([0.4]))[0] == 0.0
     assert avoid.residual(np.array([1.0]))[0] == pytest.approx(0.5)
     assert avoid.residual(np.array([-1.0]))[0] == pytest.approx(0.5)
+
+
+def _axis_angle(v: np.ndarray, d: np.ndarray) -> float:
+    return float(np.arctan2(np.linalg.norm(np.cross(v, d)), v @ d))
+
+
+def test_direction_goal_jacobian_matches_finite_differences(model: RobotModel) -> None:
+    """An exact direction goal (the palm normal along a world direction): its Jacobian is the
+    derivative of its residual, and the residual vanishes when the axis points that way."""
+    rng = np.random.default_rng(5)
+    q = model.clip(rng.uniform(model.lower, model.upper))
+    goal = DirectionGoal("palm", (0.0, -1.0, 0.0), (0.3, 0.2, -1.0), 0.0, 1.0, 1e-5)
+    _check_jacobian(model, goal, q)
+    _, R = model.frame_pose(q, "palm")
+    along = DirectionGoal("palm", (0.0, -1.0, 0.0), tuple(R @ [0.0, -1.0, 0.0]), 0.0, 1.0, 1e-5)
+    assert np.linalg.norm(along.residual(np.zeros(3), R)) < 1e-12
+
+
+@settings(max_examples=50, deadline=None, derandomize=True)
+@given(st.floats(0.0, 3.0), st.floats(0.0, 1.2), st.floats(-3.1, 3.1))
+def test_cone_goal_is_met_inside_and_measures_the_angle_outside(
+    angle: float, max_angle: float, turn: float
+) -> None:
+    """A cone goal's residual is zero with the axis inside the cone; outside, its error is the
+    angle by which the axis lies outside it [rad]."""
+    d = np.array([0.0, 0.0, -1.0])
+    axis = np.array([np.sin(angle) * np.cos(turn), np.sin(angle) * np.sin(turn), -np.cos(angle)])
+    goal = DirectionGoal("palm", (1.0, 0.0, 0.0), tuple(d), max_angle, 1.0, 1e-5)
+    R = np.eye(3)
+    R[:, 0] = axis  # only the goal's axis (palm x) matters
+    r = goal.residual(np.zeros(3), R)
+    outside = max(0.0, _axis_angle(axis, d) - max_angle)
+    assert goal.errors(r)[1] == pytest.approx(outside, abs=1e-9)
+    if outside == 0.0:
+        assert not r.any()

@@ -17,11 +17,12 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from mtrc.errors import UnknownJointError
+from mtrc.kinematics import cost
 from mtrc.kinematics import solver as solver_module
 from mtrc.kinematics.description import HOME_POSE, PALM_DOWN_QUATERNION
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKErrorCode, IKRequest, IKResponse
-from mtrc.kinematics.solver import IKSolver, evaluation_budget
+from mtrc.kinematics.solver import IKSolver
 from mtrc.names import ALL_JOINTS, ARM_JOINTS, COUPLED_J1, FINGERTIP_LINKS, HAND_JOINTS
 
 FLANGE = "lwr_arm_7_link"
@@ -128,13 +129,15 @@ def _hand_config(model: RobotModel, rng: np.random.Generator) -> np.ndarray:
 
 
 def test_arm_pose_goals_are_reached_from_zero(model: RobotModel, solver: IKSolver) -> None:
-    """Flange poses of random arm configurations are solved to 1e-5 m / 1e-5 rad from q = 0."""
+    """Flange poses of random arm configurations are solved to 1e-5 m / 1e-5 rad from q = 0
+    (given the time: the benchmark measures how fast)."""
     rng = np.random.default_rng(11)
     for _ in range(20):
         response = _solve(
             solver,
             joints=list(ARM_JOINTS),
             pose_goals=[_flange_goal(model, _arm_config(model, rng))],
+            timeout=0.05,
         )
         assert response.ok and response.error_code == 0
         assert response.position_error <= 1e-5 and response.orientation_error <= 1e-5
@@ -209,6 +212,7 @@ def test_secondary_goals_never_block_success(
             solver,
             joints=list(ARM_JOINTS),
             pose_goals=[_flange_goal(model, _arm_config(model, rng))],
+            timeout=0.05,
             **{secondary: {"weight": 0.1}},
         )
         assert response.ok
@@ -399,11 +403,15 @@ def test_unreachable_goal_spends_exactly_its_budget(model: RobotModel, solver: I
     when approximate (nearer than the seed), and no more work than the timeout buys."""
     goal = {"link": "palm", "position": [3.0, 0.0, 1.0]}
     for attempts in (1, 3):
-        approx = _solve(
-            solver, position_goals=[goal], approximate=True, timeout=0.002, attempts=attempts
-        )
+        fields = {
+            "position_goals": [goal],
+            "approximate": True,
+            "timeout": 0.002,
+            "attempts": attempts,
+        }
+        approx = _solve(solver, **fields)
         assert not approx.ok and approx.error_code == IKErrorCode.NO_SOLUTION
-        assert approx.evaluations == evaluation_budget(0.002, attempts)
+        assert approx.evaluations == solver.budget(IKRequest.model_validate(fields))
     seed_distance = float(
         np.linalg.norm(model.frame_pose(model.home(), "palm")[0] - goal["position"])
     )
@@ -415,11 +423,27 @@ def test_unreachable_goal_spends_exactly_its_budget(model: RobotModel, solver: I
     assert exact.position_error == pytest.approx(seed_distance)
 
 
-def test_budget_follows_the_timeout(model: RobotModel) -> None:
-    """The work budget is proportional to timeout x attempts, at a fixed nominal cost."""
-    assert evaluation_budget(0.005) == round(0.005 / solver_module.NOMINAL_EVALUATION_S)
-    assert evaluation_budget(0.005, 2) == 2 * evaluation_budget(0.005)
-    assert evaluation_budget(1e-9) == 1
+def test_budget_follows_the_timeout_and_the_work(model: RobotModel, solver: IKSolver) -> None:
+    """The budget buys timeout x attempts of CPU time at the calibrated cost of the request's
+    structure: a whole-robot request with six goals gets fewer evaluations than an arm request
+    with one, more attempts buy proportionally more, a tiny timeout still buys one."""
+
+    def budget(**fields: Any) -> int:
+        return solver.budget(IKRequest.model_validate(fields))
+
+    arm = {"joints": list(ARM_JOINTS), "position_goals": [{"link": "palm", "position": [0, -1, 1]}]}
+    tips = [{"link": link, "position": [0, -1, 1]} for link in FINGERTIP_LINKS]
+    whole = {
+        "position_goals": tips,
+        "orientation_goals": [{"link": "palm", "orientation": list(PALM_DOWN_QUATERNION)}],
+    }
+    assert budget(**arm, timeout=0.005) > budget(**whole, timeout=0.005) > 0
+    n, walked, kinds = solver.structure(IKRequest.model_validate(arm))
+    each_s = cost.evaluation_us(n, walked, kinds) * 1e-6
+    one = budget(**arm, timeout=0.005)
+    assert one * each_s <= 0.005 < (one + 1) * each_s + cost.SAFETY * cost.REQUEST_US * 1e-6
+    assert budget(**arm, timeout=0.005, attempts=3) >= 3 * one
+    assert budget(**arm, timeout=1e-9) == 1
 
 
 def test_stalled_machine_guard_is_reported(
@@ -445,6 +469,7 @@ def test_an_offline_solver_answers_the_same_on_a_stalled_machine(
     request = {
         "joints": list(ARM_JOINTS),
         "pose_goals": [_flange_goal(model, _arm_config(model, np.random.default_rng(1)))],
+        "timeout": 0.05,
     }
     idle = _solve(IKSolver(model, wall_clock_guard=False), **request)
     monkeypatch.setattr(solver_module, "GUARD_FACTOR", 0.0)
@@ -470,7 +495,7 @@ def test_avoid_collisions_rejects_answers_inside_the_table(
     refused = _solve(solver, **request, avoid_collisions=True)
     assert not refused.ok and refused.error_code == IKErrorCode.COLLISION
     assert not model.in_collision(_q(model, refused))
-    assert refused.evaluations <= evaluation_budget(0.004)
+    assert refused.evaluations <= solver.budget(IKRequest.model_validate(request))
 
 
 def test_avoid_collisions_accepts_free_answers(model: RobotModel, solver: IKSolver) -> None:
@@ -571,3 +596,46 @@ def test_no_goals_returns_the_seed(model: RobotModel, solver: IKSolver) -> None:
     assert response.ok and response.evaluations == 1
     assert response.solution["FFJ3"] == model.upper[model.index("FFJ3")]
     assert set(response.solution) == set(ALL_JOINTS) and len(HAND_JOINTS) == 24
+
+
+# --- direction and cone goals ----------------------------------------------------------------
+
+
+def _palm_normal(model: RobotModel, response: IKResponse) -> np.ndarray:
+    _, R = model.frame_pose(_q(model, response), "palm")
+    return np.asarray(R @ np.array([0.0, -1.0, 0.0]))
+
+
+def test_cone_goal_keeps_the_palm_normal_within_its_angle(
+    model: RobotModel, solver: IKSolver
+) -> None:
+    """A palm position with its normal within 0.25 rad of down is reached, the normal inside
+    the cone; with max_angle 0 the normal points straight down."""
+    down = np.array([0.0, 0.0, -1.0])
+    for max_angle in (0.25, 0.0):
+        response = _solve(
+            solver,
+            joints=list(ARM_JOINTS),
+            seed=HOME_POSE,
+            position_goals=[{"link": "palm", "position": [0.15, -0.95, 1.1]}],
+            direction_goals=[
+                {
+                    "link": "palm",
+                    "axis": [0, -1, 0],
+                    "direction": [0, 0, -1],
+                    "max_angle": max_angle,
+                }
+            ],
+            timeout=0.05,
+        )
+        assert response.ok and response.orientation_error <= 1e-5
+        angle = float(np.arccos(np.clip(_palm_normal(model, response) @ down, -1.0, 1.0)))
+        assert angle <= max_angle + 2e-5
+
+
+def test_direction_goal_with_a_zero_axis_is_refused() -> None:
+    """A direction goal whose axis or direction has no length is refused at validation."""
+    for field in ("axis", "direction"):
+        goal = {"link": "palm", "axis": [0, -1, 0], "direction": [0, 0, -1], field: [0, 0, 0]}
+        with pytest.raises(ValidationError):
+            IKRequest.model_validate({"direction_goals": [goal]})
