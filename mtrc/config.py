@@ -119,9 +119,10 @@ class FingertipSettings(_Section):
     """Largest fingertip position error [m] of an accepted (approximate) IK answer."""
     max_tilt_deg: float = Field(10.0, gt=0.0, le=90.0)
     """Largest angle [deg] between the palm normal of an accepted answer and world -z."""
-    ik_timeout_s: float = Field(0.005, gt=0.0, le=1.0)
-    """The fingertip IK request's ``timeout`` [s] (work budget: enough for the gradient phase
-    from a nearby start; the global phase's far answers would fail the jump check anyway)."""
+    ik_timeout_s: float = Field(0.02, gt=0.0, le=1.0)
+    """The fingertip IK request's ``timeout`` [s] (a work budget of about that much CPU time:
+    enough for the gradient phase from a nearby start; the global phase's far answers would
+    fail the jump check anyway)."""
 
 
 class SynergySettings(_Section):

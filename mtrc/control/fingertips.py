@@ -46,8 +46,8 @@ goal per fingertip in use, a palm-down orientation goal (yaw: ``arm.choose_yaw``
 the fingers imply, the home yaw preferred: the operator's fingers point up the screen, which is
 world -y), a minimal-displacement goal and ``avoid_collisions``. The requests are approximate
 (``approximate: true``): an operator's finger layout rarely fits the hand's exactly, and the
-best fit is wanted; the work budget (``fingertips.ik_timeout_s``, 5 ms) is about what the
-gradient phase needs from a nearby start. The spread (J4) of a finger in use whose outer
+best fit is wanted; the work budget (``fingertips.ik_timeout_s``, 20 ms of CPU time) is about
+what the gradient phase needs from a nearby start. The spread (J4) of a finger in use whose outer
 neighbour is idle is held (``spread_locks``): the IK would otherwise pull it into that finger,
 and the collision check would leave only far-away answers. An answer is accepted when it is
 collision-free, its worst fingertip is within ``fingertips.max_error_m`` of its goal, the palm

@@ -64,8 +64,9 @@ CONTACT_TOLERANCE: Final = 0.003
 """Largest distance of a link from its target in a kept posture [m]."""
 IK_TOLERANCE: Final = 0.0005
 """The IK requests' position tolerance [m] (the search stops there)."""
-IK_TIMEOUT: Final = 0.02
-"""The IK requests' timeout [s]: sets their evaluation budget."""
+IK_TIMEOUT: Final = 0.1
+"""The IK requests' timeout [s] of CPU time: sets their evaluation budget (about the 600
+evaluations a request had before the budget followed their real cost)."""
 RETRIES: Final = 2
 """Retries of an IK request whose answer misses a target or collides."""
 FLEXION_JOINTS: Final[tuple[str, ...]] = tuple(
