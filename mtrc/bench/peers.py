@@ -2,17 +2,22 @@
 
 Both work on a pinocchio model reduced to the problem's movable joints (the others locked at the
 problem's fixed values), built from mtrc's own model, so they see the same kinematics as mtrc.
-Both iterate until every goal is within the problem's tolerance or the budget is spent (wall
-clock, checked between iterations), restarting from uniformly random configurations within the
-joint limits when an attempt stalls; the best configuration seen is the answer. The J1/J2
-finger coupling is not imposed on them: their answers are checked as returned.
+Both iterate until every goal is within the problem's tolerance or the budget is spent (CPU time
+of the solving thread, ``time.thread_time``, checked between iterations), restarting from
+uniformly random configurations within the joint limits when an attempt stalls; the best
+configuration seen is the answer. The J1/J2 finger coupling is not imposed on them: their
+answers are checked as returned. Neither gets a secondary goal (no posture task): the problems
+carry none (``problems``).
 
-- ``pink``: one frame task per goal (cost 1 per m and per rad), a posture task towards the seed
-  for the minimal-displacement goal (cost 1e-5: with 1e-3 its pull biased the fingertips by
-  1e-5 m, the finger joints having short levers),
-  configuration and velocity limits, QP backend daqp, integration step ``dt`` = 1.
+- ``pink``: one frame task per goal (cost 1 per m and per rad), configuration and velocity
+  limits, QP backend daqp, integration step ``dt`` = 1. pink has no cone task: problems with a
+  direction goal are reported as unsupported.
 - ``least_squares``: the stacked residual (position differences [m], rotation vectors [rad],
-  1e-5 x joint displacement from the seed), analytic Jacobians from pinocchio, and the better
+  cone residuals as mtrc defines them: the axis minus the cone's nearest unit vector, and a
+  ``REGULARISATION`` x joint displacement term, which scipy's bounded methods need to be well
+  posed with fewer residuals than joints; it is this peer's own damping, as placo and pink
+  damp their QPs, not a goal: without it it solved none of the arm or hand problems),
+  analytic Jacobians from pinocchio, and the better
   of scipy's two bounded methods for the problem's size (a tuning run, fixed in
   ``least_squares_method``): ``"dogbox"`` for the arm alone (arm_pose 94 % within 5 ms, "trf"
   40 %), ``"trf"`` for all 31 joints (fingertips_3_cold 95 % within 20 ms, "dogbox" 5 %; many
@@ -22,6 +27,7 @@ finger coupling is not imposed on them: their answers are checked as returned.
 from __future__ import annotations
 
 import logging
+import math
 import time
 import zlib
 from dataclasses import dataclass
@@ -30,8 +36,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from mtrc.bench.problems import BASE_SEED, Goals, Problem, Vector
-from mtrc.bench.solvers import Answer, SolverUnavailableError
+from mtrc.bench.problems import BASE_SEED, DirectionGoal, Goals, Problem, Vector, cone_error
+from mtrc.bench.solvers import Answer, SolverUnavailableError, UnsupportedProblemError
 from mtrc.names import ALL_JOINTS, ARM_JOINTS
 
 if TYPE_CHECKING:
@@ -39,7 +45,7 @@ if TYPE_CHECKING:
 
 ARM_DOF = len(ARM_JOINTS)
 REGULARISATION = 1e-5
-"""Weight of the minimal-displacement term in the peers' costs [1/rad]."""
+"""Weight of least_squares' damping term, joint displacement from the seed [1/rad]."""
 MAX_ITERATIONS = 60
 """Iterations of one attempt before a random restart."""
 STALL_ITERATIONS = 8
@@ -94,12 +100,14 @@ class Targets:
 
     positions: tuple[tuple[int, Vector], ...]
     rotations: tuple[tuple[int, Vector], ...]
+    directions: tuple[tuple[int, DirectionGoal], ...] = ()
 
     @classmethod
     def of(cls, model: Any, goals: Goals) -> Targets:
         return cls(
             tuple((int(model.getFrameId(link)), p) for link, p in goals.position_targets()),
             tuple((int(model.getFrameId(link)), R) for link, R in goals.rotation_targets()),
+            tuple((int(model.getFrameId(d.link)), d) for d in goals.directions),
         )
 
     def errors(self, data: Any) -> tuple[float, float]:
@@ -110,7 +118,26 @@ class Targets:
         rotation = 0.0
         for fid, R in self.rotations:
             rotation = max(rotation, float(np.linalg.norm(pin.log3(R.T @ data.oMf[fid].rotation))))
+        for fid, d in self.directions:
+            rotation = max(rotation, cone_error(d, data.oMf[fid].rotation))
         return position, rotation
+
+
+def cone_residual(goal: DirectionGoal, rotation: Vector) -> tuple[Vector, Vector]:
+    """The cone residual ``v - c`` (3,) and the axis ``v = R axis`` (world): ``c`` is the cone's
+    unit vector nearest to ``v`` (``v`` itself inside the cone)."""
+    v = rotation @ goal.axis
+    d = goal.direction
+    along = float(v @ d)
+    if along >= math.cos(goal.max_angle):
+        return np.zeros(3), v
+    side = v - along * d
+    norm = float(np.linalg.norm(side))
+    if norm < 1e-12:
+        side, norm = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0]), 1.0
+        norm = float(np.linalg.norm(side))
+    c = math.cos(goal.max_angle) * d + (math.sin(goal.max_angle) / norm) * side
+    return v - c, v
 
 
 def _score(problem: Problem, errors: tuple[float, float]) -> float:
@@ -141,12 +168,14 @@ class PinkSolver:
 
     def prepare(self, problem: Problem) -> None:
         from pink.limits import ConfigurationLimit, VelocityLimit
-        from pink.tasks import FrameTask, PostureTask
+        from pink.tasks import FrameTask
 
+        goals = problem.samples[0].goals
+        if goals.directions:
+            raise UnsupportedProblemError("pink has no cone (axis within an angle) task")
         self._problem = problem
         self._reduced = Reduced(self._model, problem)
         model = self._reduced.model
-        goals = problem.samples[0].goals
         self._frame_tasks: list[tuple[Any, str, str]] = []
         for g in goals.poses:
             self._frame_tasks.append((FrameTask(g.link, 1.0, 1.0), g.link, "pose"))
@@ -154,9 +183,6 @@ class PinkSolver:
             self._frame_tasks.append((FrameTask(p.link, 1.0, 0.0), p.link, "position"))
         for o in goals.orientations:
             self._frame_tasks.append((FrameTask(o.link, 0.0, 1.0), o.link, "orientation"))
-        self._posture = (
-            PostureTask(cost=REGULARISATION) if problem.minimal_displacement is not None else None
-        )
         self._limits = [ConfigurationLimit(model), VelocityLimit(model)]
         self._configuration = self._pink.Configuration(
             model, self._reduced.data, pin.neutral(model), copy_data=False
@@ -165,9 +191,9 @@ class PinkSolver:
     def solve(self, goals: Goals, seed: Vector, index: int) -> Answer:
         from pink.exceptions import PinkError
 
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         problem, reduced, configuration = self._problem, self._reduced, self._configuration
-        deadline = start + problem.budget_s
+        deadline = cpu + problem.budget_s
         x = reduced.reduce(seed)
         configuration.update(x)
         data = configuration.data
@@ -180,9 +206,6 @@ class PinkSolver:
             position = positions[link] if kind != "orientation" else current.translation
             task.set_target(pin.SE3(np.asarray(rotation), np.asarray(position)))
         tasks = [t for t, _, _ in self._frame_tasks]
-        if self._posture is not None:
-            self._posture.set_target(x.copy())
-            tasks.append(self._posture)
         rng: np.random.Generator | None = None
         best_x, best = x, np.inf
         iterations, attempt_best, since_progress = 0, np.inf, 0
@@ -190,7 +213,7 @@ class PinkSolver:
             score = _score(problem, targets.errors(data))
             if score < best:
                 best_x, best = x, score
-            if score <= 1.0 or time.perf_counter() >= deadline:
+            if score <= 1.0 or time.thread_time() >= deadline:
                 break
             if score < 0.5 * attempt_best:
                 attempt_best, since_progress = score, 0
@@ -213,7 +236,7 @@ class PinkSolver:
                 iterations += 1
             configuration.update(x)
         ms = (time.perf_counter() - start) * 1e3
-        return Answer(reduced.full(best_x), ms)
+        return Answer(reduced.full(best_x), ms, (time.thread_time() - cpu) * 1e3)
 
     def close(self) -> None:
         pass
@@ -247,13 +270,12 @@ class LeastSquaresSolver:
     def solve(self, goals: Goals, seed: Vector, index: int) -> Answer:
         from scipy.optimize import least_squares
 
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         problem, reduced = self._problem, self._reduced
         model, data = reduced.model, reduced.data
-        deadline = start + problem.budget_s
+        deadline = cpu + problem.budget_s
         targets = Targets.of(model, goals)
         x_seed = reduced.reduce(seed)
-        regularise = problem.minimal_displacement is not None
         state: dict[str, Any] = {"best": np.inf, "x": x_seed, "at": None}
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -268,12 +290,12 @@ class LeastSquaresSolver:
             score = _score(problem, targets.errors(data))
             if score < state["best"]:
                 state["best"], state["x"] = score, x.copy()
-            if score <= 1.0 or time.perf_counter() >= deadline:
+            if score <= 1.0 or time.thread_time() >= deadline:
                 raise _DoneError
             parts = [data.oMf[fid].translation - p for fid, p in targets.positions]
             parts += [pin.log3(R.T @ data.oMf[fid].rotation) for fid, R in targets.rotations]
-            if regularise:
-                parts.append(REGULARISATION * (x - x_seed))
+            parts += [cone_residual(d, data.oMf[fid].rotation)[0] for fid, d in targets.directions]
+            parts.append(REGULARISATION * (x - x_seed))
             return np.concatenate(parts)
 
         def jacobian(x: Vector) -> Vector:
@@ -285,8 +307,11 @@ class LeastSquaresSolver:
                 rotation = data.oMf[fid].rotation
                 angular = pin.getFrameJacobian(model, data, fid, world)[3:]
                 rows.append(pin.Jlog3(R.T @ rotation) @ rotation.T @ angular)
-            if regularise:
-                rows.append(REGULARISATION * np.eye(model.nv))
+            for fid, d in targets.directions:
+                r, v = cone_residual(d, data.oMf[fid].rotation)
+                angular = pin.getFrameJacobian(model, data, fid, world)[3:]
+                rows.append(np.cross(angular.T, v).T if r.any() else np.zeros_like(angular))
+            rows.append(REGULARISATION * np.eye(model.nv))
             return np.vstack(rows)
 
         lower, upper = reduced.lower, reduced.upper
@@ -308,12 +333,13 @@ class LeastSquaresSolver:
                 )
             except _DoneError:
                 break
-            if time.perf_counter() >= deadline:
+            if time.thread_time() >= deadline:
                 break
             rng = rng if rng is not None else restart_rng(problem, index)
             x0 = np.clip(reduced.random(rng), lower + inside, upper - inside)
         ms = (time.perf_counter() - start) * 1e3
-        return Answer(reduced.full(np.clip(state["x"], lower, upper)), ms)
+        x_best = np.clip(state["x"], lower, upper)
+        return Answer(reduced.full(x_best), ms, (time.thread_time() - cpu) * 1e3)
 
     def close(self) -> None:
         pass

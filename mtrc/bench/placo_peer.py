@@ -26,7 +26,7 @@ from typing import IO, TYPE_CHECKING, Any
 import numpy as np
 
 from mtrc.bench.problems import BASE_SEED, Goals, Problem, Vector
-from mtrc.bench.solvers import Answer, SolverUnavailableError
+from mtrc.bench.solvers import Answer, SolverUnavailableError, UnsupportedProblemError
 from mtrc.names import ALL_JOINTS
 
 if TYPE_CHECKING:
@@ -181,7 +181,7 @@ class PlacoSolver:
         return reply
 
     def prepare(self, problem: Problem) -> None:
-        self._call(
+        reply = self._call(
             {
                 "op": "problem",
                 "name": problem.name,
@@ -191,16 +191,17 @@ class PlacoSolver:
                 "budget_s": problem.budget_s,
                 "tolerance_m": problem.tolerance_m,
                 "tolerance_rad": problem.tolerance_rad,
-                "minimal_displacement": problem.minimal_displacement,
                 "seed": BASE_SEED,
             }
         )
+        if "unsupported" in reply:
+            raise UnsupportedProblemError(str(reply["unsupported"]))
 
     def solve(self, goals: Goals, seed: Vector, index: int) -> Answer:
         reply = self._call(
             {"op": "solve", "goals": goals.to_json(), "seed": seed.tolist(), "index": index}
         )
-        return Answer(np.array(reply["q"], dtype=float), float(reply["ms"]))
+        return Answer(np.array(reply["q"], dtype=float), float(reply["ms"]), float(reply["cpu_ms"]))
 
     def close(self) -> None:
         process, self._process = self._process, None

@@ -6,17 +6,19 @@ stdin and answers each with one JSON line on stdout:
 
 - ``{"op": "hello", "urdf": PATH, "joints": [...]}`` -> ``{"ok": true, "versions": {...}}``
 - ``{"op": "problem", "name", "movable": [...], "fixed": [...], "goals": GOALS, "budget_s",
-  "tolerance_m", "tolerance_rad", "minimal_displacement": w or null, "seed": int}`` -> ``{"ok"}``
-- ``{"op": "solve", "goals": GOALS, "seed": [...], "index": i}`` -> ``{"q": [...], "ms": t}``
+  "tolerance_m", "tolerance_rad", "seed": int}`` -> ``{"ok"}`` (or ``{"unsupported": why}``)
+- ``{"op": "solve", "goals": GOALS, "seed": [...], "index": i}`` -> ``{"q": [...], "ms": t,
+  "cpu_ms": c}``
 - ``{"op": "quit"}`` ends it.
 
 GOALS is ``{"pose": [{"link", "position", "rotation"}], "position": [{"link", "position"}],
-"orientation": [{"link", "rotation"}]}``, rotations row-major, configurations in the order of
-``joints``. ``ms`` is measured here, around the solve alone. The solve iterates placo's QP
-(goals as soft tasks of weight 1, a joints task towards the seed of weight 1e-10 for the
-minimal-displacement goal, joint limits on, the floating base and the non-movable joints masked)
-until every goal is within tolerance or the budget is spent, restarting from random
-configurations within the limits when an attempt stalls.
+"orientation": [{"link", "rotation"}], "direction": [...]}``, rotations row-major,
+configurations in the order of ``joints``. ``ms`` (wall) and ``cpu_ms`` (this thread's CPU time,
+``time.thread_time``) are measured here, around the solve alone. The solve iterates placo's QP
+(goals as soft tasks of weight 1, no secondary task, joint limits on, the floating base and the
+non-movable joints masked) until every goal is within tolerance or the CPU budget is spent,
+restarting from random configurations within the limits when an attempt stalls. placo has no
+cone task, so a problem with a direction goal is answered ``unsupported``.
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ import placo
 
 MAX_ITERATIONS = 60
 STALL_ITERATIONS = 8
-REGULARISATION_WEIGHT = 1e-10
 
 
 def _rotation(flat: list[float]) -> Any:
@@ -55,7 +56,10 @@ class Worker:
         self.joints = joints
         self.robot: Any = None
 
-    def problem(self, message: dict[str, Any]) -> None:
+    def problem(self, message: dict[str, Any]) -> str | None:
+        """Set up for a problem; return why it is unsupported, or None."""
+        if message["goals"].get("direction"):
+            return "placo has no task for a link axis within a cone of a world direction wired here"
         self.name = str(message["name"])
         self.movable = list(message["movable"])
         self.fixed = np.array(message["fixed"], dtype=float)
@@ -84,12 +88,9 @@ class Worker:
         ]
         for i, task in enumerate(self.position_tasks + self.orientation_tasks):
             task.configure(f"goal {i}", "soft", 1.0)
-        self.joints_task = None
-        if message.get("minimal_displacement") is not None:
-            self.joints_task = solver.add_joints_task()
-            self.joints_task.configure("minimal displacement", "soft", REGULARISATION_WEIGHT)
         self.lower = np.array([robot.get_joint_limits(n)[0] for n in self.movable])
         self.upper = np.array([robot.get_joint_limits(n)[1] for n in self.movable])
+        return None
 
     def _set(self, q: Any) -> None:
         for name, value in zip(self.joints, q, strict=True):
@@ -111,8 +112,8 @@ class Worker:
         return max(position / self.tolerance[0], rotation / self.tolerance[1])
 
     def solve(self, goals: dict[str, Any], seed: list[float], index: int) -> dict[str, Any]:
-        start = time.perf_counter()
-        deadline = start + self.budget_s
+        start, cpu = time.perf_counter(), time.thread_time()
+        deadline = cpu + self.budget_s
         q = np.where([n in self.movable for n in self.joints], np.array(seed), self.fixed)
         self._set(q)
         for task, g in zip(self.pose_tasks, goals["pose"], strict=True):
@@ -124,10 +125,6 @@ class Worker:
             task.target_world = np.array(g["position"], dtype=float)
         for task, g in zip(self.orientation_tasks, goals["orientation"], strict=True):
             task.R_world_frame = _rotation(g["rotation"])
-        if self.joints_task is not None:
-            self.joints_task.set_joints(
-                {n: float(v) for n, v in zip(self.joints, q, strict=True) if n in self.movable}
-            )
         rng: np.random.Generator | None = None
         best_q, best = self._q(), math.inf
         iterations, attempt_best, since_progress = 0, math.inf, 0
@@ -135,7 +132,7 @@ class Worker:
             score = self._score(goals)
             if score < best:
                 best_q, best = self._q(), score
-            if score <= 1.0 or time.perf_counter() >= deadline:
+            if score <= 1.0 or time.thread_time() >= deadline:
                 break
             if score < 0.5 * attempt_best:
                 attempt_best, since_progress = score, 0
@@ -159,7 +156,7 @@ class Worker:
                 self._set([values.get(n, v) for n, v in zip(self.joints, q, strict=True)])
                 iterations, attempt_best, since_progress = 0, math.inf, 0
         ms = (time.perf_counter() - start) * 1e3
-        return {"q": best_q, "ms": ms}
+        return {"q": best_q, "ms": ms, "cpu_ms": (time.thread_time() - cpu) * 1e3}
 
 
 def main() -> int:
@@ -187,8 +184,8 @@ def main() -> int:
             elif worker is None:
                 reply = {"error": "hello first"}
             elif op == "problem":
-                worker.problem(message)
-                reply = {"ok": True}
+                why = worker.problem(message)
+                reply = {"ok": True} if why is None else {"unsupported": why}
             elif op == "solve":
                 reply = worker.solve(message["goals"], message["seed"], int(message["index"]))
             else:

@@ -4,24 +4,40 @@ Every problem is generated from a fixed seed, so every solver and every run sees
 Configurations ``q`` are arrays over ``mtrc.names.ALL_JOINTS`` [rad]; positions are in the world
 frame [m], rotations world-frame 3x3 matrices.
 
-Problems (budget per query in brackets):
+Problems (budget per query in brackets; "random seed": each movable joint uniform within its
+limits, J1 := J2):
 
 - ``arm_pose`` [5 ms]: TRAC-IK's protocol on the arm alone. Random arm configurations uniform
   within the limits, the flange (``lwr_arm_7_link``) pose from FK is the target, seed at zero,
-  hand fixed at zero.
+  hand fixed at zero. ``arm_pose_random_seed``: the same targets from random seeds.
+- ``arm_near_limits`` [5 ms]: flange poses of arm configurations with every joint within
+  ``NEAR_LIMIT_FRACTION`` of its span from one of its limits, random seeds.
+- ``arm_singular`` [5 ms]: flange poses of configurations with the elbow straight
+  (``lwr_arm_3_joint`` = 0, a singular arm), random seeds.
 - ``palm_track`` [5 ms]: a path of small steps (2 mm to 1 cm, <= 1 degree of yaw, yaw within
   +-30 degrees) through the palm safe box with the palm down (``PALM_DOWN_QUATERNION`` turned
   about world z), arm joints only, the hand fixed at ``HOME_POSE``. Each step is seeded with the
   last accepted answer (starting at ``HOME_POSE``). Parts of the box cannot be reached palm down
   at some yaws, so the path is built along a reference joint path (``reach``): every target is
   reachable, from its predecessor's reference configuration, moving no joint more than 0.04 rad.
+- ``palm_cone`` [5 ms]: a palm position in the safe box and the palm normal within
+  ``CONE_ANGLE_RAD`` of world down (a cone; the yaw is free), arm joints only, seeded at home;
+  each target is reachable (a truth tilted within the cone, found by ``reach``).
 - ``fingertips_k`` [20 ms] (k = 1, 2, 3, 5): the first k fingertips' positions (thtip, fftip,
   mftip, rftip, lftip) plus the palm orientation, all 31 joints movable; targets are FK of random
   configurations (each joint within 60 % of its half-range around mid-range, then J1 := J2 so
   that the coupled hand reaches them too), seeds near the answer (each joint +-0.1 rad, coupled,
   within the limits). ``fingertips_k_cold``: the same targets, seeded at ``HOME_POSE``.
+- ``palm_fingertips_k_home`` / ``palm_fingertips_k_random`` [20 ms] (k = 3, 5): the palm pose
+  and the first k fingertips' positions of such configurations, all joints, seeded at
+  ``HOME_POSE`` or at random.
+- ``unreachable`` [5 ms]: a palm position 1.3 to 2 m from the shoulder (beyond any reach), arm
+  only, seeded at home. Nothing can succeed: the figures are the time used against the budget
+  and ``excess_error_m``, how much farther each answer is than the best answer any solver
+  returned for that target.
 
-Each problem but ``arm_pose`` carries a minimal-displacement goal (towards the seed).
+No problem carries a secondary goal (minimal displacement, centering): every solver gets the
+primary goals alone, with the same meaning, so no peer carries a task that mtrc ignores.
 
 Success (``check``), from mtrc's FK of the answer as returned: every goal within 1e-5 m and
 1e-5 rad (TRAC-IK's tolerance, which every peer reaches on every problem), every joint within
@@ -31,6 +47,7 @@ required: peers that ignore the coupling are judged on the configuration they re
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zlib
 from collections.abc import Callable, Sequence
@@ -62,9 +79,6 @@ LIMIT_SLACK_RAD = 1e-9
 FIXED_SLACK_RAD = 1e-9
 """A joint that may not move may differ from its fixed value by this much [rad]."""
 
-MINIMAL_DISPLACEMENT_WEIGHT = 0.01
-"""Weight of the minimal-displacement goal in the requests (PROTOCOL.md's example value)."""
-
 ARM_POSE_BUDGET_S = 0.005
 """TRAC-IK's 5 ms per query."""
 PALM_TRACK_BUDGET_S = 0.005
@@ -73,6 +87,17 @@ FINGERTIPS_BUDGET_S = 0.020
 """A 31-joint multi-goal query [s] (BioIK's PR2 whole-body setting)."""
 
 FINGERTIP_COUNTS = (1, 2, 3, 5)
+PALM_FINGERTIP_COUNTS = (3, 5)
+NEAR_LIMIT_FRACTION = 0.05
+"""Near-limit truths: each arm joint within this fraction of its span from a limit."""
+SINGULAR_JOINT = "lwr_arm_3_joint"
+"""The elbow: at 0 the arm is stretched (shoulder, elbow and wrist in line), a singularity."""
+CONE_ANGLE_RAD = 0.25
+"""``palm_cone``: the palm normal within this angle of world down [rad]."""
+CONE_TRIES = 50
+"""``palm_cone``: targets drawn per kept target at most."""
+UNREACHABLE_DISTANCE_M = (1.3, 2.0)
+"""``unreachable``: the palm target's distance from the shoulder [m] (reach is about 1.1 m)."""
 PALM_STEP_MAX_M = 0.01
 PALM_STEP_MIN_M = 0.002
 YAW_STEP_MAX_RAD = math.radians(1.0)
@@ -119,12 +144,23 @@ class OrientationGoal:
 
 
 @dataclass(frozen=True)
+class DirectionGoal:
+    """A frame's ``axis`` (its own frame) within ``max_angle`` [rad] of a world ``direction``."""
+
+    link: str
+    axis: Vector
+    direction: Vector
+    max_angle: float
+
+
+@dataclass(frozen=True)
 class Goals:
     """The primary goals of one query; all must be met within the problem's tolerance."""
 
     poses: tuple[PoseGoal, ...] = ()
     positions: tuple[PositionGoal, ...] = ()
     orientations: tuple[OrientationGoal, ...] = ()
+    directions: tuple[DirectionGoal, ...] = ()
 
     def position_targets(self) -> list[tuple[str, Vector]]:
         """Every (link, world position) the goals ask for, poses included."""
@@ -148,6 +184,15 @@ class Goals:
             "position": [{"link": g.link, "position": g.position.tolist()} for g in self.positions],
             "orientation": [
                 {"link": g.link, "rotation": _flat(g.rotation)} for g in self.orientations
+            ],
+            "direction": [
+                {
+                    "link": g.link,
+                    "axis": g.axis.tolist(),
+                    "direction": g.direction.tolist(),
+                    "max_angle": g.max_angle,
+                }
+                for g in self.directions
             ],
         }
 
@@ -179,7 +224,6 @@ class Problem:
     samples: tuple[Sample, ...]
     tracking: bool = False
     """True: samples are steps of a path, each seeded with the answer to the previous one."""
-    minimal_displacement: float | None = None
     tolerance_m: float = TOLERANCE_M
     tolerance_rad: float = TOLERANCE_RAD
     movable_mask: npt.NDArray[np.bool_] = field(init=False, repr=False, compare=False)
@@ -219,6 +263,14 @@ def rotation_angle(a: Matrix, b: Matrix) -> float:
     return float(math.atan2(float(sin_part), float(cos_part)))
 
 
+def cone_error(goal: DirectionGoal, rotation: Matrix) -> float:
+    """How far the frame's axis lies outside the goal's cone [rad] (0 inside)."""
+    v = rotation @ goal.axis
+    cosine = float(np.clip(v @ goal.direction, -1.0, 1.0))
+    sine = float(np.linalg.norm(np.cross(v, goal.direction)))
+    return max(0.0, math.atan2(sine, cosine) - goal.max_angle)
+
+
 def check(model: RobotModel, problem: Problem, goals: Goals, q: Vector) -> Check:
     """Whether ``q`` meets every goal within the problem's tolerance and stays within limits.
 
@@ -242,6 +294,8 @@ def check(model: RobotModel, problem: Problem, goals: Goals, q: Vector) -> Check
         position_error = max(position_error, float(np.linalg.norm(pose(link)[0] - target)))
     for link, rotation in goals.rotation_targets():
         orientation_error = max(orientation_error, rotation_angle(rotation, pose(link)[1]))
+    for d in goals.directions:
+        orientation_error = max(orientation_error, cone_error(d, pose(d.link)[1]))
     lower = np.asarray(model.lower, dtype=float)
     upper = np.asarray(model.upper, dtype=float)
     within = bool(np.all(q >= lower - LIMIT_SLACK_RAD) and np.all(q <= upper + LIMIT_SLACK_RAD))
@@ -315,21 +369,90 @@ def _home(model: RobotModel) -> Vector:
     return np.asarray(model.q_from_dict(dict(HOME_POSE)), dtype=float)
 
 
-def arm_pose(model: RobotModel, n: int) -> Problem:
-    """TRAC-IK's protocol on the arm: random arm configurations, flange pose, seed at zero."""
-    rng = _rng("arm_pose")
-    arm = np.array([name in ARM_JOINTS for name in ALL_JOINTS])
+def _arm_mask() -> npt.NDArray[np.bool_]:
+    return np.array([name in ARM_JOINTS for name in ALL_JOINTS])
+
+
+def random_seed(
+    model: RobotModel, movable: npt.NDArray[np.bool_], fixed: Vector, rng: np.random.Generator
+) -> Vector:
+    """``fixed`` with the ``movable`` joints uniform within their limits, J1 := J2."""
     lower = np.asarray(model.lower, dtype=float)
     upper = np.asarray(model.upper, dtype=float)
+    q = fixed.copy()
+    q[movable] = rng.uniform(lower[movable], upper[movable])
+    return np.asarray(model.couple_j1(q), dtype=float)
+
+
+def _arm_problem(
+    model: RobotModel,
+    name: str,
+    n: int,
+    truth: Callable[[np.random.Generator], Vector],
+    random_seeds: bool,
+) -> Problem:
+    """Flange poses of ``truth``'s arm configurations, seeded at zero or at random."""
+    rng = _rng(name)
+    arm = _arm_mask()
     fixed = np.zeros(len(ALL_JOINTS))
     samples = []
     for _ in range(n):
-        q = fixed.copy()
-        q[arm] = rng.uniform(lower[arm], upper[arm])
+        q = truth(rng)
         p, R = _frame(model, q, FLANGE_LINK)
         goals = Goals(poses=(PoseGoal(FLANGE_LINK, p, R),))
-        samples.append(Sample(goals=goals, seed=fixed.copy(), truth=q))
-    return Problem("arm_pose", ARM_JOINTS, fixed, ARM_POSE_BUDGET_S, tuple(samples))
+        seed = random_seed(model, arm, fixed, rng) if random_seeds else fixed.copy()
+        samples.append(Sample(goals=goals, seed=seed, truth=q))
+    return Problem(name, ARM_JOINTS, fixed, ARM_POSE_BUDGET_S, tuple(samples))
+
+
+def _uniform_arm(model: RobotModel) -> Callable[[np.random.Generator], Vector]:
+    arm = _arm_mask()
+    lower = np.asarray(model.lower, dtype=float)
+    upper = np.asarray(model.upper, dtype=float)
+
+    def draw(rng: np.random.Generator) -> Vector:
+        q = np.zeros(len(ALL_JOINTS))
+        q[arm] = rng.uniform(lower[arm], upper[arm])
+        return q
+
+    return draw
+
+
+def arm_pose(model: RobotModel, n: int, random_seeds: bool = False) -> Problem:
+    """TRAC-IK's protocol on the arm: random arm configurations, flange pose, seed at zero
+    (``random_seeds``: the same targets, seeded at random)."""
+    name = "arm_pose_random_seed" if random_seeds else "arm_pose"
+    problem = _arm_problem(model, "arm_pose", n, _uniform_arm(model), random_seeds)
+    return dataclasses.replace(problem, name=name)
+
+
+def arm_near_limits(model: RobotModel, n: int) -> Problem:
+    """Flange poses with every arm joint within 5 % of its span from a limit, random seeds."""
+    arm = _arm_mask()
+    lower = np.asarray(model.lower, dtype=float)[arm]
+    upper = np.asarray(model.upper, dtype=float)[arm]
+    band = NEAR_LIMIT_FRACTION * (upper - lower)
+
+    def draw(rng: np.random.Generator) -> Vector:
+        inside = rng.uniform(0.0, band)
+        q = np.zeros(len(ALL_JOINTS))
+        q[arm] = np.where(rng.random(arm.sum()) < 0.5, lower + inside, upper - inside)
+        return q
+
+    return _arm_problem(model, "arm_near_limits", n, draw, random_seeds=True)
+
+
+def arm_singular(model: RobotModel, n: int) -> Problem:
+    """Flange poses with the elbow straight (a singular arm), random seeds."""
+    uniform = _uniform_arm(model)
+    elbow = ALL_JOINTS.index(SINGULAR_JOINT)
+
+    def draw(rng: np.random.Generator) -> Vector:
+        q = uniform(rng)
+        q[elbow] = 0.0
+        return q
+
+    return _arm_problem(model, "arm_singular", n, draw, random_seeds=True)
 
 
 def reach(
@@ -417,7 +540,6 @@ def palm_track(model: RobotModel, n: int) -> Problem:
         PALM_TRACK_BUDGET_S,
         tuple(samples),
         tracking=True,
-        minimal_displacement=MINIMAL_DISPLACEMENT_WEIGHT,
     )
 
 
@@ -455,8 +577,78 @@ def fingertips(model: RobotModel, k: int, n: int, cold: bool) -> Problem:
         home,
         FINGERTIPS_BUDGET_S,
         tuple(samples),
-        minimal_displacement=MINIMAL_DISPLACEMENT_WEIGHT,
     )
+
+
+def _tilt(axis_angle: float, tilt: float) -> Matrix:
+    """The rotation by ``tilt`` [rad] about the horizontal axis at ``axis_angle`` [rad]."""
+    axis = np.array([math.cos(axis_angle), math.sin(axis_angle), 0.0])
+    return np.asarray(pin.exp3(axis * tilt), dtype=float)
+
+
+def palm_cone(model: RobotModel, n: int) -> Problem:
+    """Palm positions in the safe box with the palm normal in a cone about down, arm only."""
+    from mtrc.kinematics.description import PALM_DOWN_QUATERNION, PALM_NORMAL_IN_PALM
+
+    rng = _rng("palm_cone")
+    home = _home(model)
+    down = quaternion_to_matrix(PALM_DOWN_QUATERNION)
+    lo = np.array([r[0] for r in SEED_SAFE_BOX])
+    hi = np.array([r[1] for r in SEED_SAFE_BOX])
+    normal = np.array(PALM_NORMAL_IN_PALM, dtype=float)
+    world_down = np.array([0.0, 0.0, -1.0])
+    samples = []
+    for _ in range(n):
+        for _attempt in range(CONE_TRIES):
+            p = rng.uniform(lo, hi)
+            yaw = rng.uniform(-math.pi / 2, math.pi / 2)
+            tilt = CONE_ANGLE_RAD * math.sqrt(rng.uniform())  # uniform over the cone's disc
+            R = _tilt(rng.uniform(-math.pi, math.pi), tilt) @ _rot_z(yaw) @ down
+            truth = reach(model, home, PALM_LINK, p, R)
+            if truth is not None:
+                break
+        else:
+            raise RuntimeError("palm_cone: no reachable target found")
+        cone = DirectionGoal(PALM_LINK, normal, world_down, CONE_ANGLE_RAD)
+        goals = Goals(positions=(PositionGoal(PALM_LINK, p),), directions=(cone,))
+        samples.append(Sample(goals=goals, seed=home.copy(), truth=truth))
+    return Problem("palm_cone", ARM_JOINTS, home, ARM_POSE_BUDGET_S, tuple(samples))
+
+
+def palm_fingertips(model: RobotModel, k: int, n: int, random_seeds: bool) -> Problem:
+    """The palm pose and the first ``k`` fingertips' positions, all joints, home or random
+    seeds."""
+    rng = _rng(f"palm_fingertips_{k}")  # the same targets for both seeds
+    truths = fingertip_configurations(model, n, rng)
+    home = _home(model)
+    everything = np.ones(len(ALL_JOINTS), dtype=bool)
+    samples = []
+    for truth in truths:
+        tips = tuple(
+            PositionGoal(link, _frame(model, truth, link)[0]) for link in FINGERTIP_LINKS[:k]
+        )
+        p, R = _frame(model, truth, PALM_LINK)
+        seed = random_seed(model, everything, home, rng) if random_seeds else home.copy()
+        goals = Goals(poses=(PoseGoal(PALM_LINK, p, R),), positions=tips)
+        samples.append(Sample(goals, seed=seed, truth=truth))
+    name = f"palm_fingertips_{k}_" + ("random" if random_seeds else "home")
+    return Problem(name, ALL_JOINTS, home, FINGERTIPS_BUDGET_S, tuple(samples))
+
+
+def unreachable(model: RobotModel, n: int) -> Problem:
+    """Palm positions beyond the arm's reach, arm only, seeded at home."""
+    rng = _rng("unreachable")
+    home = _home(model)
+    shoulder = _frame(model, home, "lwr_arm_2_link")[0]
+    samples = []
+    for _ in range(n):
+        direction = rng.normal(size=3)
+        direction[2] = abs(direction[2])  # above the shoulder's horizon, clear of the table
+        direction /= np.linalg.norm(direction)
+        p = shoulder + rng.uniform(*UNREACHABLE_DISTANCE_M) * direction
+        goals = Goals(positions=(PositionGoal(PALM_LINK, p),))
+        samples.append(Sample(goals, seed=home.copy()))
+    return Problem("unreachable", ARM_JOINTS, home, ARM_POSE_BUDGET_S, tuple(samples))
 
 
 @dataclass(frozen=True)
@@ -471,12 +663,23 @@ class ProblemKind:
 
 def _fingertips_kind(k: int, cold: bool) -> ProblemKind:
     name = f"fingertips_{k}" + ("_cold" if cold else "")
-    return ProblemKind(name, 1_000, 50, lambda model, n: fingertips(model, k, n, cold))
+    return ProblemKind(name, 1_000, 10, lambda model, n: fingertips(model, k, n, cold))
+
+
+def _palm_fingertips_kind(k: int, random_seeds: bool) -> ProblemKind:
+    name = f"palm_fingertips_{k}_" + ("random" if random_seeds else "home")
+    return ProblemKind(name, 1_000, 15, lambda model, n: palm_fingertips(model, k, n, random_seeds))
 
 
 PROBLEMS: tuple[ProblemKind, ...] = (
-    ProblemKind("arm_pose", 10_000, 1_000, arm_pose),
-    ProblemKind("palm_track", 2_000, 500, palm_track),
+    ProblemKind("arm_pose", 10_000, 40, arm_pose),
+    ProblemKind("arm_pose_random_seed", 2_000, 40, lambda m, n: arm_pose(m, n, True)),
+    ProblemKind("arm_near_limits", 2_000, 40, arm_near_limits),
+    ProblemKind("arm_singular", 2_000, 40, arm_singular),
+    ProblemKind("palm_track", 2_000, 100, palm_track),
+    ProblemKind("palm_cone", 1_000, 30, palm_cone),
     *(_fingertips_kind(k, cold) for k in FINGERTIP_COUNTS for cold in (False, True)),
+    *(_palm_fingertips_kind(k, r) for k in PALM_FINGERTIP_COUNTS for r in (False, True)),
+    ProblemKind("unreachable", 500, 10, unreachable),
 )
 """Every problem, in the order the benchmark runs them."""

@@ -2,7 +2,9 @@
 
 The JSON is PROTOCOL.md's "Benchmark output": ``{"machine": {...}, "results": [...]}``, each
 result ``{"bench", "solver", "n", "success_rate", "time_ms": {"mean", "p50", "p99", "max"},
-...extra figures}``. Times include failures (a failure costs all the time it took).
+...extra figures}``. ``time_ms`` is wall time, ``cpu_ms`` the CPU time of the solving thread;
+both include failures (a failure costs all the time it took). ``success_rate`` is success as
+returned, ``in_time_rate`` success with the CPU time within the budget.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from typing import Any
 import numpy as np
 
 Result = dict[str, Any]
+CURVE = "curve_"
+"""Prefix of the success-vs-budget curve's bench names (``curve_<problem>``)."""
 
 
 def time_stats(ms: Sequence[float]) -> dict[str, float | None]:
@@ -44,14 +48,19 @@ def result(
     orientation_errors: Sequence[float],
     budget_ms: float,
     tolerance: tuple[float, float],
+    cpu_ms: Sequence[float],
     **extra: Any,
 ) -> Result:
     """One result record of PROTOCOL.md with the shared extra figures.
 
-    Extras: ``budget_ms``, ``tolerance`` (position [m], orientation [rad]), and the median and
-    worst goal errors of the answers, ``position_error_m`` / ``orientation_error_rad``.
+    Extras: ``budget_ms``, ``tolerance`` (position [m], orientation [rad]), the median and
+    worst goal errors of the answers, ``position_error_m`` / ``orientation_error_rad``, the CPU
+    times ``cpu_ms``, ``in_time_rate`` (success within the CPU budget) and ``cpu_over_budget``
+    (p99 and max of CPU time / budget).
     """
     n = len(ms)
+    in_time = [k and c <= budget_ms for k, c in zip(ok, cpu_ms, strict=True)]
+    ratio = [c / budget_ms for c in cpu_ms]
 
     def errors(values: Sequence[float]) -> dict[str, float | None]:
         finite = [v for v in values if math.isfinite(v)]
@@ -65,6 +74,12 @@ def result(
         "n": n,
         "success_rate": (sum(ok) / n) if n else 0.0,
         "time_ms": time_stats(ms),
+        "in_time_rate": (sum(in_time) / n) if n else 0.0,
+        "cpu_ms": time_stats(cpu_ms),
+        "cpu_over_budget": {
+            "p99": float(np.percentile(ratio, 99)) if n else None,
+            "max": max(ratio) if n else None,
+        },
         "budget_ms": budget_ms,
         "tolerance": {"position": tolerance[0], "orientation": tolerance[1]},
         "position_error_m": errors(position_errors),
@@ -82,8 +97,27 @@ def error_result(bench: str, solver: str, message: str) -> Result:
         "n": 0,
         "success_rate": 0.0,
         "time_ms": time_stats([]),
+        "in_time_rate": 0.0,
+        "cpu_ms": time_stats([]),
         "error": message,
     }
+
+
+def add_excess_errors(records: Sequence[Result], errors: Sequence[Sequence[float]]) -> None:
+    """Give each record (of the solvers that ran, in order) ``excess_error_m``: how much farther
+    from its target each answer is than the best answer any of them returned for it [m]
+    (``{"mean", "p50", "max"}``)."""
+    ran = [r for r in records if "error" not in r]
+    if not ran or not errors or not errors[0]:
+        return
+    best = np.min(np.array(errors, dtype=float), axis=0)
+    for record, own in zip(ran, errors, strict=True):
+        excess = np.array(own, dtype=float) - best
+        record["excess_error_m"] = {
+            "mean": float(excess.mean()),
+            "p50": float(np.percentile(excess, 50)),
+            "max": float(excess.max()),
+        }
 
 
 def _cpu_model() -> str:
@@ -132,48 +166,75 @@ def _number(value: Any, digits: int = 2) -> str:
     return str(value)
 
 
-EXTRA_COLUMNS = ("max_step_rad", "repeat_drift_rad")
-
-
 def table(results: Sequence[Result]) -> str:
-    """A readable fixed-width table of the results."""
+    """A readable fixed-width table of the results (CPU times; wall p50 for comparison)."""
     header = [
         "bench",
         "solver",
         "n",
-        "success",
-        "mean ms",
-        "p50 ms",
-        "p99 ms",
-        "max ms",
+        "in time",
+        "returned",
+        "cpu p50",
+        "cpu p99",
+        "cpu max",
+        "wall p50",
+        "p99/budget",
         "pos err p50",
         "rot err p50",
-        *EXTRA_COLUMNS,
+        "excess p50",
     ]
     rows = [header]
     notes = []
     for r in results:
-        t = r["time_ms"]
         if "error" in r:
             notes.append(f"{r['bench']} / {r['solver']}: {r['error']}")
             rows.append([r["bench"], r["solver"], "0", "error", *["-"] * (len(header) - 4)])
             continue
+        c = r["cpu_ms"]
         rows.append(
             [
                 r["bench"],
                 r["solver"],
                 str(r["n"]),
-                f"{100.0 * r['success_rate']:.2f}%",
-                _number(t["mean"]),
-                _number(t["p50"]),
-                _number(t["p99"]),
-                _number(t["max"]),
+                f"{100.0 * r['in_time_rate']:.1f}%",
+                f"{100.0 * r['success_rate']:.1f}%",
+                _number(c["p50"]),
+                _number(c["p99"]),
+                _number(c["max"]),
+                _number(r["time_ms"]["p50"]),
+                _number(r.get("cpu_over_budget", {}).get("p99")),
                 _number(r.get("position_error_m", {}).get("p50")),
                 _number(r.get("orientation_error_rad", {}).get("p50")),
-                *(_number(r.get(c), 4) for c in EXTRA_COLUMNS),
+                _number(r.get("excess_error_m", {}).get("p50")),
             ]
         )
-    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    return _layout(rows) + ("\n" + "\n".join(notes) if notes else "")
+
+
+def curve_table(results: Sequence[Result]) -> str:
+    """In-time success per solver (rows) and budget (columns), per curve problem; '' if none."""
+    curves: dict[str, dict[str, dict[float, str]]] = {}
+    budgets: list[float] = []
+    for r in results:
+        if not r["bench"].startswith(CURVE):
+            continue
+        budget = float(r.get("budget_ms", 0.0))
+        if budget not in budgets:
+            budgets.append(budget)
+        cell = "-" if "error" in r else f"{100.0 * r['in_time_rate']:.1f}%"
+        curves.setdefault(r["bench"][len(CURVE) :], {}).setdefault(r["solver"], {})[budget] = cell
+    if not curves:
+        return ""
+    budgets.sort()
+    rows = [["problem", "solver", *(f"{b:g} ms" for b in budgets)]]
+    for problem, per_solver in curves.items():
+        for solver, cells in per_solver.items():
+            rows.append([problem, solver, *(cells.get(b, "-") for b in budgets)])
+    return _layout(rows)
+
+
+def _layout(rows: list[list[str]]) -> str:
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     lines = []
     for j, row in enumerate(rows):
         cells = [
@@ -183,7 +244,7 @@ def table(results: Sequence[Result]) -> str:
         lines.append("  ".join(cells).rstrip())
         if j == 0:
             lines.append("  ".join("-" * w for w in widths))
-    return "\n".join(lines + notes)
+    return "\n".join(lines)
 
 
 def write_json(path: Path, machine_info: dict[str, Any], results: Sequence[Result]) -> None:

@@ -1,8 +1,13 @@
 """What the benchmark asks of a solver, and mtrc's own solver behind that interface.
 
 A solver is prepared once per problem, then asked one query at a time: goals and a seed in, a
-configuration over ``mtrc.names.ALL_JOINTS`` [rad] and the time it took [ms] out. Whether the
-answer is right is decided by the benchmark (``problems.check``), never by the solver's claim.
+configuration over ``mtrc.names.ALL_JOINTS`` [rad] and the time it took out, both the wall time
+and the CPU time of the thread that solved (``time.thread_time``) [ms]. Whether the answer is
+right is decided by the benchmark (``problems.check``), never by the solver's claim.
+
+Every solver gets the same deadline, the problem's ``budget_s`` of CPU time: the peers check
+``time.thread_time`` against it between iterations, mtrc turns it into its budget of work
+(calibrated to CPU time, ``mtrc.kinematics.cost``). No solver gets a secondary goal.
 """
 
 from __future__ import annotations
@@ -30,12 +35,21 @@ class SolverUnavailableError(MtrcError):
     code = "solver_unavailable"
 
 
+class UnsupportedProblemError(MtrcError):
+    """A solver has no task with the meaning a problem's goals ask for (e.g. a cone)."""
+
+    code = "unsupported_problem"
+
+
 @dataclass(frozen=True)
 class Answer:
     """A solver's answer: a configuration [rad] (ALL_JOINTS order) and its time [ms]."""
 
     q: Vector
     ms: float
+    """Wall time [ms]."""
+    cpu_ms: float
+    """CPU time of the solving thread [ms]."""
     claimed_ok: bool | None = None
     """The solver's own verdict, where it gives one (compared with the check, not trusted)."""
 
@@ -46,7 +60,11 @@ class Solver(Protocol):
     name: str
 
     def prepare(self, problem: Problem) -> None:
-        """Set up for ``problem`` (reduced models, tasks); not timed."""
+        """Set up for ``problem`` (reduced models, tasks); not timed.
+
+        Raises:
+            UnsupportedProblemError: the solver cannot express the problem's goals.
+        """
 
     def solve(self, goals: Goals, seed: Vector, index: int) -> Answer:
         """Answer one query within the problem's budget; ``index`` seeds any random restarts."""
@@ -84,11 +102,16 @@ def request_dict(problem: Problem, goals: Goals, seed: Vector) -> dict[str, Any]
             }
             for g in goals.poses
         ],
-        "minimal_displacement": (
-            None
-            if problem.minimal_displacement is None
-            else {"weight": problem.minimal_displacement}
-        ),
+        "direction_goals": [
+            {
+                "link": g.link,
+                "axis": g.axis.tolist(),
+                "direction": g.direction.tolist(),
+                "max_angle": g.max_angle,
+                "weight": 1.0,
+            }
+            for g in goals.directions
+        ],
     }
     return request
 
@@ -96,8 +119,9 @@ def request_dict(problem: Problem, goals: Goals, seed: Vector) -> dict[str, Any]
 class MtrcSolver:
     """mtrc's evolutionary solver (``mtrc.kinematics.solver.IKSolver``) through its request API.
 
-    The request is built and validated outside the timer; the time is the wall time of
-    ``IKSolver.solve``.
+    The request is built and validated outside the timer; the times are those of
+    ``IKSolver.solve``. It runs without the wall-clock guard (as replay and ``mtrc ik`` do): its
+    budget of work alone ends a search, so a loaded machine does not change its answers.
     """
 
     name = "mtrc"
@@ -112,7 +136,7 @@ class MtrcSolver:
                 "it arrives with mtrc/kinematics/solver.py and request.py"
             ) from error
         self._request_type = IKRequest
-        self._solver = IKSolver(model)
+        self._solver = IKSolver(model, wall_clock_guard=False)
         self._problem: Problem | None = None
 
     def prepare(self, problem: Problem) -> None:
@@ -121,12 +145,13 @@ class MtrcSolver:
     def solve(self, goals: Goals, seed: Vector, index: int) -> Answer:
         assert self._problem is not None
         request = self._request_type.model_validate(request_dict(self._problem, goals, seed))
-        start = time.perf_counter()
+        cpu, start = time.thread_time(), time.perf_counter()
         response = self._solver.solve(request, retry=0)
         ms = (time.perf_counter() - start) * 1e3
+        cpu_ms = (time.thread_time() - cpu) * 1e3
         solution = response.solution
         q = np.array([float(solution.get(name, np.nan)) for name in ALL_JOINTS])
-        return Answer(q, ms, claimed_ok=bool(response.ok))
+        return Answer(q, ms, cpu_ms, claimed_ok=bool(response.ok))
 
     def close(self) -> None:
         pass

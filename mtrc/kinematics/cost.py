@@ -16,10 +16,13 @@ check ``COLLISION_CHECK_US``. Then
 
     budget = max(1, floor((timeout x attempts - SAFETY x REQUEST_US) / (SAFETY x cost)))
 
-evaluations (``SAFETY``: a margin over the fitted costs), so that the CPU time of a solve that spends its whole budget (a failure) is about
-``timeout`` x ``attempts``. ``mtrc bench ik-cost`` measures the coefficients on this robot
-(requests of every shape, run until their budget is spent, CPU time of the solving thread) and
-prints this table; the committed values are what it printed (see the README for the machine).
+evaluations (``SAFETY``: a margin over the fitted costs), so that the CPU time of a solve that
+spends its whole budget (a failure) stays near ``timeout`` x ``attempts``. ``mtrc bench
+ik-cost`` measures the coefficients on this robot (requests of every shape, run until their
+budget is spent, CPU time of the solving thread) and prints this table; the committed values
+are what it printed (see the README for the machine). The chain length (``frame_joint``) came
+out at 0: pinocchio's kinematics pass is a small part of an evaluation, the Python around the
+damped least-squares step the larger.
 """
 
 from __future__ import annotations
