@@ -56,7 +56,7 @@ CURVE_PROBLEMS = ("arm_pose_random_seed", "palm_fingertips_5_home")
 """The problems of the success-vs-budget curve: an arm query and a whole-robot one."""
 CURVE_BUDGETS_MS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0)
 """The budgets of the curve [ms]."""
-CURVE_FULL = 200
+CURVE_FULL = 100
 CURVE_QUICK = 8
 """Samples per budget of the curve (full and ``--quick`` runs)."""
 

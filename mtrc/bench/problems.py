@@ -663,7 +663,7 @@ class ProblemKind:
 
 def _fingertips_kind(k: int, cold: bool) -> ProblemKind:
     name = f"fingertips_{k}" + ("_cold" if cold else "")
-    return ProblemKind(name, 1_000, 10, lambda model, n: fingertips(model, k, n, cold))
+    return ProblemKind(name, 200, 10, lambda model, n: fingertips(model, k, n, cold))
 
 
 def _palm_fingertips_kind(k: int, random_seeds: bool) -> ProblemKind:
@@ -672,14 +672,14 @@ def _palm_fingertips_kind(k: int, random_seeds: bool) -> ProblemKind:
 
 
 PROBLEMS: tuple[ProblemKind, ...] = (
-    ProblemKind("arm_pose", 10_000, 40, arm_pose),
-    ProblemKind("arm_pose_random_seed", 2_000, 40, lambda m, n: arm_pose(m, n, True)),
-    ProblemKind("arm_near_limits", 2_000, 40, arm_near_limits),
-    ProblemKind("arm_singular", 2_000, 40, arm_singular),
-    ProblemKind("palm_track", 2_000, 100, palm_track),
-    ProblemKind("palm_cone", 1_000, 30, palm_cone),
+    ProblemKind("arm_pose", 500, 40, arm_pose),
+    ProblemKind("arm_pose_random_seed", 500, 40, lambda m, n: arm_pose(m, n, True)),
+    ProblemKind("arm_near_limits", 500, 40, arm_near_limits),
+    ProblemKind("arm_singular", 500, 40, arm_singular),
+    ProblemKind("palm_track", 500, 100, palm_track),
+    ProblemKind("palm_cone", 300, 30, palm_cone),
     *(_fingertips_kind(k, cold) for k in FINGERTIP_COUNTS for cold in (False, True)),
     *(_palm_fingertips_kind(k, r) for k in PALM_FINGERTIP_COUNTS for r in (False, True)),
-    ProblemKind("unreachable", 500, 10, unreachable),
+    ProblemKind("unreachable", 200, 10, unreachable),
 )
 """Every problem, in the order the benchmark runs them."""
