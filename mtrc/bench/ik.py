@@ -329,7 +329,7 @@ def main(
     if samples is not None and samples < 1:
         raise ConfigError("--samples must be at least 1", samples=samples)
     machine, results = benchmark(problem_names, solver_names, quick=quick, samples=samples)
-    print(report.table([r for r in results if not r["bench"].startswith(report.CURVE)]))
+    print(report.ik_table([r for r in results if not r["bench"].startswith(report.CURVE)]))
     curve = report.curve_table(results)
     if curve:
         print("\nin-time success against the CPU budget:\n" + curve)

@@ -97,8 +97,6 @@ def error_result(bench: str, solver: str, message: str) -> Result:
         "n": 0,
         "success_rate": 0.0,
         "time_ms": time_stats([]),
-        "in_time_rate": 0.0,
-        "cpu_ms": time_stats([]),
         "error": message,
     }
 
@@ -166,8 +164,62 @@ def _number(value: Any, digits: int = 2) -> str:
     return str(value)
 
 
+EXTRA_COLUMNS = ("max_step_rad", "repeat_drift_rad")
+
+
 def table(results: Sequence[Result]) -> str:
-    """A readable fixed-width table of the results (CPU times; wall p50 for comparison)."""
+    """A readable fixed-width table of the results."""
+    header = [
+        "bench",
+        "solver",
+        "n",
+        "success",
+        "mean ms",
+        "p50 ms",
+        "p99 ms",
+        "max ms",
+        "pos err p50",
+        "rot err p50",
+        *EXTRA_COLUMNS,
+    ]
+    rows = [header]
+    notes = []
+    for r in results:
+        t = r["time_ms"]
+        if "error" in r:
+            notes.append(f"{r['bench']} / {r['solver']}: {r['error']}")
+            rows.append([r["bench"], r["solver"], "0", "error", *["-"] * (len(header) - 4)])
+            continue
+        rows.append(
+            [
+                r["bench"],
+                r["solver"],
+                str(r["n"]),
+                f"{100.0 * r['success_rate']:.2f}%",
+                _number(t["mean"]),
+                _number(t["p50"]),
+                _number(t["p99"]),
+                _number(t["max"]),
+                _number(r.get("position_error_m", {}).get("p50")),
+                _number(r.get("orientation_error_rad", {}).get("p50")),
+                *(_number(r.get(c), 4) for c in EXTRA_COLUMNS),
+            ]
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    lines = []
+    for j, row in enumerate(rows):
+        cells = [
+            c.ljust(w) if i < 2 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(row, widths, strict=True))
+        ]
+        lines.append("  ".join(cells).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines + notes)
+
+
+def ik_table(results: Sequence[Result]) -> str:
+    """The IK benchmark's table: in-time and returned success, CPU times (wall p50 beside)."""
     header = [
         "bench",
         "solver",
