@@ -398,9 +398,10 @@ def test_same_request_same_bits_in_two_processes(model: RobotModel) -> None:
 # --- budget, failures, collisions ------------------------------------------------------------
 
 
-def test_unreachable_goal_spends_exactly_its_budget(model: RobotModel, solver: IKSolver) -> None:
+def test_unreachable_goal_spends_exactly_its_budget(model: RobotModel) -> None:
     """An unreachable goal ends with ok false, a non-zero error code, the best answer found
     when approximate (nearer than the seed), and no more work than the timeout buys."""
+    solver = IKSolver(model, wall_clock_guard=False)  # the budget alone, however busy the machine
     goal = {"link": "palm", "position": [3.0, 0.0, 1.0]}
     for attempts in (1, 3):
         fields = {
