@@ -35,7 +35,8 @@ def model() -> RobotModel:
 
 @pytest.fixture(scope="module")
 def solver(model: RobotModel) -> IKSolver:
-    return IKSolver(model)
+    """An offline solver (no wall-clock guard): its answers hold on a machine however busy."""
+    return IKSolver(model, wall_clock_guard=False)
 
 
 def _quaternion(R: np.ndarray) -> list[float]:
@@ -448,9 +449,10 @@ def test_budget_follows_the_timeout_and_the_work(model: RobotModel, solver: IKSo
 
 
 def test_stalled_machine_guard_is_reported(
-    model: RobotModel, solver: IKSolver, monkeypatch: pytest.MonkeyPatch
+    model: RobotModel, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """When the wall-clock guard fires, the answer says so with its own error code."""
+    solver = IKSolver(model)  # the live server's worker: with the guard
     monkeypatch.setattr(solver_module, "GUARD_FACTOR", 0.0)
     monkeypatch.setattr(solver_module, "GUARD_OFFSET_S", -1.0)
     response = _solve(
