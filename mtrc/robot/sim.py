@@ -1,14 +1,20 @@
 """``SimulatedRobot``: the default backend, a kinematic simulation of the arm and the hand.
 
-Each joint tracks its commanded position independently (the coupled finger joints J1 and J2 are
-tracked each, as commanded) under its spec's velocity limit and an acceleration limit, and never
-leaves its position limits. The simulation integrates in fixed steps of 1 / ``rate_hz`` on the
-Runtime's clock and produces one measured sample per step.
+Each joint behaves like a position-controlled joint (the coupled finger joints J1 and J2 are
+tracked each, as commanded): its servo follows the commanded position through a first-order lag
+of ``lag_s`` (default 20 ms), under its spec's velocity limit and an acceleration limit
+(``mtrc.robot.tracking.follow``), and never leaves its position limits. So a command that
+respects the joint's limits is followed smoothly a little behind, and a command that stops is
+followed to rest without overshoot, as on a real arm. The simulation integrates in fixed steps
+of 1 / ``rate_hz`` on the Runtime's clock and produces one measured sample per step (a command
+sent at a tick shows in the samples from the next tick on).
 
 Assumptions, where the real robot is not modelled:
 
-- Acceleration limits default to 2.0 rad/s^2 for the arm and 20 rad/s^2 for the hand (round
-  values, not measured; the TAMS ``ros_fri`` launch file caps the real arm at 0.3-0.5 rad/s^2).
+- Acceleration limits default to ``ACCELERATION_HEADROOM`` (2) times each joint's stop
+  deceleration (``AxisSpec.stop_deceleration``), the highest acceleration the AxisManager
+  commands: a real joint's drive is stronger than its motion limits.
+- The servo lag is one time constant for every joint, not measured.
 - Measurement noise is uniform in [-noise, +noise], independent per joint and sample, from a
   seeded generator. Defaults: the hand's hall sensors are accurate to 0.2 degrees (seed 3.2),
   modelled as +-0.1 degree (half that resolution); the arm's encoders are exact (no noise).
@@ -33,9 +39,11 @@ from mtrc.clock import Clock
 from mtrc.errors import ConfigError, RefusedError, UnknownJointError
 from mtrc.robot.axes import AxisSpec, NonFiniteValueError
 from mtrc.robot.backend import JointSample
+from mtrc.robot.tracking import follow
 
 __all__ = [
-    "DEFAULT_MAX_ACCELERATION",
+    "ACCELERATION_HEADROOM",
+    "DEFAULT_LAG_S",
     "DEFAULT_MAX_STEPS_PER_POLL",
     "DEFAULT_NOISE_RAD",
     "HALL_RESOLUTION_RAD",
@@ -44,8 +52,11 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-DEFAULT_MAX_ACCELERATION: Final[Mapping[str, float]] = {"arm": 2.0, "hand": 20.0}
-"""Acceleration limits per group [rad/s^2] (assumptions, see the module docstring)."""
+ACCELERATION_HEADROOM: Final = 2.0
+"""Default acceleration limit of a joint = this times its stop deceleration [rad/s^2]."""
+
+DEFAULT_LAG_S: Final = 0.02
+"""The servo's first-order lag behind the commanded position [s] (assumption)."""
 
 HALL_RESOLUTION_RAD: Final = math.radians(0.2)
 """The Shadow hand's joint sensors are accurate to 0.2 degrees (seed 3.2) [rad]."""
@@ -70,7 +81,8 @@ class SimulatedRobot:
         clock: the Runtime's clock; the simulation starts at ``clock.now()`` on ``connect``.
         rate_hz: integration and sample rate [Hz].
         max_acceleration: [rad/s^2], one value for all joints or per joint name (missing names
-            get their group's default from ``DEFAULT_MAX_ACCELERATION``).
+            get ``ACCELERATION_HEADROOM`` times their stop deceleration).
+        lag_s: the servo lag's time constant [s] (>= 0; 0: no lag).
         noise_rad: measurement noise half-width [rad], one value or per joint name (missing
             names get their group's default from ``DEFAULT_NOISE_RAD``).
         seed: seeds the measurement noise.
@@ -92,6 +104,7 @@ class SimulatedRobot:
         seed: int = 0,
         name: str = "sim",
         max_steps_per_poll: int = DEFAULT_MAX_STEPS_PER_POLL,
+        lag_s: float = DEFAULT_LAG_S,
     ) -> None:
         if not specs:
             raise ConfigError("a SimulatedRobot needs at least one joint")
@@ -112,7 +125,11 @@ class SimulatedRobot:
         self._lower = np.array([s.lower for s in self._specs], dtype=np.float64)
         self._upper = np.array([s.upper for s in self._specs], dtype=np.float64)
         self._vmax = np.array([s.max_velocity for s in self._specs], dtype=np.float64)
-        self._amax = self._per_joint(max_acceleration, DEFAULT_MAX_ACCELERATION, "acceleration")
+        if not (math.isfinite(lag_s) and lag_s >= 0.0):
+            raise ConfigError(f"the servo lag must be >= 0 s, not {lag_s}")
+        self._follow = 1.0 - math.exp(-self._dt / lag_s) if lag_s > 0.0 else 1.0
+        headroom = {s.name: ACCELERATION_HEADROOM * s.stop_deceleration for s in self._specs}
+        self._amax = self._per_joint(max_acceleration, headroom, "acceleration")
         if not np.all(self._amax > 0.0):
             raise ConfigError("accelerations must be > 0 rad/s^2")
         self._noise = self._per_joint(noise_rad, DEFAULT_NOISE_RAD, "noise")
@@ -121,6 +138,7 @@ class SimulatedRobot:
         self._pos = self._initial_positions(initial)
         self._vel = np.zeros(len(self._joints))
         self._cmd = self._pos.copy()
+        self._ref = self._pos.copy()  # the servo's lagged reference [rad]
         self._rng = np.random.default_rng(seed)
         self._connected = False
         self._t0 = 0.0
@@ -154,6 +172,7 @@ class SimulatedRobot:
         self._t0 = self._clock.now()
         self._steps = 0
         self._vel[:] = 0.0  # a robot that was disconnected stood still
+        self._ref = self._pos.copy()
 
     def close(self) -> None:
         """Stop the simulation; the robot keeps its state for a later ``connect``."""
@@ -220,14 +239,13 @@ class SimulatedRobot:
     # ---- the simulation --------------------------------------------------------------------
 
     def _integrate(self) -> None:
-        """One step: accelerate towards the command, braking in time to stop on it."""
-        dt, a = self._dt, self._amax
-        error = self._cmd - self._pos
-        speed = np.minimum(self._vmax, _braking_speed(np.abs(error), a * dt * dt) / dt)
-        wanted = np.sign(error) * speed
-        vel = np.clip(wanted, self._vel - a * dt, self._vel + a * dt)
-        vel = np.clip(vel, -self._vmax, self._vmax)
-        pos = self._pos + vel * dt
+        """One step: the servo's reference lags towards the command; the joint follows it."""
+        previous = self._ref
+        self._ref = previous + (self._cmd - previous) * self._follow
+        ref_velocity = (self._ref - previous) / self._dt
+        pos, vel = follow(
+            self._pos, self._vel, self._ref, ref_velocity, self._vmax, self._amax, self._dt
+        )
         at_limit = (pos < self._lower) | (pos > self._upper)
         self._pos = np.clip(pos, self._lower, self._upper)
         self._vel = np.where(at_limit, 0.0, vel)
@@ -261,11 +279,16 @@ class SimulatedRobot:
     def _per_joint(
         self, value: Mapping[str, float] | float | None, defaults: Mapping[str, float], what: str
     ) -> FloatArray:
+        """Per-joint values: one for all, or per joint name; missing names get ``defaults``,
+        keyed by joint name or, failing that, by group."""
         if value is None or isinstance(value, Mapping):
             given = {} if value is None else dict(value)
             for joint in given:
                 self._lookup(joint)
-            out = [float(given.get(s.name, defaults[s.group])) for s in self._specs]
+            out = [
+                float(given.get(s.name, defaults.get(s.name, defaults.get(s.group, math.nan))))
+                for s in self._specs
+            ]
         else:
             out = [float(value)] * len(self._specs)
         array = np.array(out, dtype=np.float64)
@@ -294,17 +317,3 @@ class SimulatedRobot:
                 joints=outside,
             )
         return pos
-
-
-def _braking_speed(distance: FloatArray, unit: FloatArray) -> FloatArray:
-    """The largest step [rad] from which braking by ``unit`` [rad] per step stops within
-    ``distance`` [rad] (step included), elementwise; ``unit`` = a dt^2.
-
-    A step of ``(n + f) unit`` (n whole, 0 <= f < 1) followed by steps shrinking by ``unit``
-    covers ``unit (n + 1) (n / 2 + f)`` in all; solve that for the largest n, then for f.
-    """
-    d = distance / unit
-    n = np.floor((np.sqrt(1.0 + 8.0 * d) - 1.0) / 2.0)
-    n = np.where(n * (n + 1.0) / 2.0 > d, n - 1.0, n)  # guard against rounding up
-    f = np.clip((d - n * (n + 1.0) / 2.0) / (n + 1.0), 0.0, 1.0)
-    return np.asarray((n + f) * unit, dtype=np.float64)

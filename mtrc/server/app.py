@@ -25,6 +25,7 @@ import asyncio
 import contextlib
 import logging
 import secrets
+import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,7 +61,7 @@ class ServedRuntime(RuntimeLike, Protocol):
     axes: Any
 
     def start(self) -> None: ...
-    def close(self) -> None: ...
+    def close(self, wait: Callable[[float], None] | None = None) -> None: ...
     def poll(self, now: float) -> None: ...
     def next_due(self) -> float: ...
     def answer_signal(self) -> HasFileno | None: ...
@@ -229,7 +230,10 @@ def create_app(
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await task
             try:
-                runtime.close()  # robot held, backends closed, IK worker stopped
+                # the robot brakes to rest (on a real clock) and is held, backends closed, IK
+                # worker stopped
+                real = isinstance(served.clock, MonotonicClock)
+                runtime.close(wait=time.sleep if real else None)
             finally:
                 if viewer is not None:
                     viewer.close()

@@ -16,11 +16,11 @@ next leg (``GoalTracker.poll``). Then the samples up to ``now`` are measured, IK
 taken in, and the ends of gesture settle locks are passed on.
 
 Interlock (PROTOCOL.md): the robot may move only while the controller holds the interlock.
-The robot stops (targets and current targets := measured, new targets refused, pending IK goals
-dropped) when the controller releases it, when its heartbeats (``heartbeat`` or an engaging
-``interlock``) stop for ``HEARTBEAT_TIMEOUT_S``, and when its socket closes
-(``controller_lost``); the effective interlock then reads false until the controller engages
-again.
+The robot stops (a braking stop, PROTOCOL.md "Stopping": every moving joint brakes to rest and
+holds there; new targets refused, pending IK goals dropped) when the controller releases it,
+when its heartbeats (``heartbeat`` or an engaging ``interlock``) stop for
+``HEARTBEAT_TIMEOUT_S``, and when its socket closes (``controller_lost``); the effective
+interlock then reads false until the controller engages again.
 
 Messages (``handle``): a message either applies fully or raises an ``MtrcError`` and changes
 nothing. Commands that move the robot (``amplitudes``, ``axis`` with a velocity, ``all_zero``,
@@ -43,7 +43,7 @@ In detail:
 - ``synergy``, ``amplitudes``: select a synergy (its posture is applied while the robot takes
   targets), set all amplitudes to 0 or 50.
 - ``axis``: a constant-speed move (0 ends it); it takes the joint over from the IK controls.
-- ``stop``: IK goals dropped, targets := measured. ``all_zero``: every target to 0 (the wire
+- ``stop``: IK goals dropped, a braking stop. ``all_zero``: every target to 0 (the wire
   model has already refused a missing ``confirm``), IK goals dropped.
 - ``arm``: a 1 cm tele-op step of the palm target (from the measured palm when there is no
   target) or the home move. ``plane``: moves the fingertip plane (clipped); fingertips in use
@@ -66,7 +66,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
 
@@ -87,6 +87,7 @@ from mtrc.control.synergy_modes import SynergyControl, SynergyUpdate
 from mtrc.errors import MtrcError, RefusedError
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
+from mtrc.kinematics.motion_limits import motion_limits
 from mtrc.names import ARM_JOINTS
 from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
 from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
@@ -129,6 +130,9 @@ __all__ = [
 HEARTBEAT_TIMEOUT_S: Final = 0.25
 """The robot stops when the controller's heartbeats stop for this long [s] (PROTOCOL.md)."""
 
+CLOSE_BRAKE_S: Final = 3.0
+"""``close`` waits at most this long for a braking stop to end [s]."""
+
 NO_SYNERGY_DATA: Final = "no synergy data: run `mtrc synergies build`"
 """The error detail of the synergy screens when no synergy files are there."""
 
@@ -150,9 +154,10 @@ _TICK_EPS: Final = 1e-9
 
 
 def axis_specs(model: RobotModel) -> list[AxisSpec]:
-    """One AxisSpec per joint of ``model``, in its joint order, with its limits [rad] and
-    velocity limits [rad/s]. Every joint is controllable: the coupled J1 joints get targets of
-    their own (the synergies set them), and the hand tracks each."""
+    """One AxisSpec per joint of ``model``, in its joint order, with its limits [rad], velocity
+    limits [rad/s] and acceleration and jerk limits (``motion_limits``). Every joint is
+    controllable: the coupled J1 joints get targets of their own (the synergies set them), and
+    the hand tracks each."""
     group_of = {name: group for group, names in model.groups.items() for name in names}
     return [
         AxisSpec(
@@ -161,6 +166,8 @@ def axis_specs(model: RobotModel) -> list[AxisSpec]:
             lower=float(model.lower[i]),
             upper=float(model.upper[i]),
             max_velocity=float(model.max_velocity[i]),
+            max_acceleration=motion_limits(name)[0],
+            max_jerk=motion_limits(name)[1],
         )
         for i, name in enumerate(model.joint_names)
     ]
@@ -319,15 +326,25 @@ class Runtime:
         self._t0 = self.clock.now()
         self._ticks = 0
 
-    def close(self) -> None:
-        """Stop the robot and hold it (targets := measured), close the backends, end the IK
-        worker. Idempotent."""
+    def close(self, wait: Callable[[float], None] | None = None) -> None:
+        """Stop the robot (a braking stop) and hold it, close the backends, end the IK worker.
+        Idempotent.
+
+        With ``wait`` (e.g. ``time.sleep``, for a real clock) the Runtime keeps ticking, calling
+        ``wait(seconds)`` until each tick is due, until the robot is at rest (at most
+        ``CLOSE_BRAKE_S``), so the backends get the whole braking ramp before they close;
+        without, it sends one more tick's commands."""
         if self._closed:
             return
         self._closed = True
         self._halt()
         if self._t0 is not None:
             self._send(self.axes.tick().commands)
+            for _ in range(int(CLOSE_BRAKE_S * self._rate_hz)):
+                if wait is None or not self.axes.braking:
+                    break
+                wait(max(self._next_tick() - self.clock.now(), 0.0))
+                self.poll(self.clock.now())
         for backend in self.backends:
             with contextlib.suppress(MtrcError):
                 backend.close()
@@ -649,7 +666,7 @@ class Runtime:
         self.axes.set_targets({})
 
     def _accepting(self) -> bool:
-        return self.axes.initialized and self.axes.interlock_engaged
+        return self.axes.initialized and self.axes.interlock_engaged and not self.axes.braking
 
     # -- reports -------------------------------------------------------------------------------
 

@@ -26,6 +26,7 @@ from mtrc.server.runtime import (
     HEARTBEAT_TIMEOUT_S,
     NO_SYNERGY_DATA,
     Runtime,
+    axis_manager,
     axis_specs,
     create_backends,
 )
@@ -88,17 +89,23 @@ class Page:
         state = self.runtime.state()
         return dict(zip(state["joints"]["names"], state["joints"][field], strict=True))
 
-    def held(self) -> bool:
-        """Targets and current targets are the measured values, clipped into the limits."""
+    def brakes_to_rest(self) -> bool:
+        """A braking stop (PROTOCOL.md "Stopping"): the targets are fixed at once; every
+        current target moves on towards its target only (never back) until it is there, within
+        2 s; then the robot holds (targets == current targets, within float rounding)."""
+        targets = np.array(self.runtime.axes.snapshot().target)
+        path = [np.array(self.runtime.axes.snapshot().current_target)]
+        for _ in range(200):
+            self.wait(0.01)  # heartbeats go on: the interlock, if engaged, stays
+            path.append(np.array(self.runtime.axes.snapshot().current_target))
+        steps = np.diff(np.array(path), axis=0) * np.sign(targets - path[0])
         snap = self.runtime.axes.snapshot()
-        specs = {s.name: s for s in self.runtime.axes.specs}
-        for name, t, c, m in zip(
-            snap.names, snap.target, snap.current_target, snap.measured, strict=True
-        ):
-            spec = specs[name]
-            if not t == c == min(max(m, spec.lower), spec.upper):
-                return False
-        return True
+        return bool(
+            np.all(steps >= -1e-12)
+            and np.allclose(snap.target, targets, atol=1e-9)
+            and snap.target == snap.current_target
+            and not self.runtime.axes.braking
+        )
 
 
 @pytest.fixture
@@ -228,15 +235,15 @@ def test_no_synergy_data_says_so_once_per_visit(model: RobotModel, tmp_path: Pat
 
 
 def test_releasing_the_interlock_stops_the_robot_mid_gesture(page: Page) -> None:
-    """Released mid-pinch: targets and current targets become the measured values at once,
-    the interlock reads false, the fingers' further moves change no target, and engaging again
-    resumes nothing until the gesture moves."""
+    """Released mid-pinch: the hand brakes to rest and holds there, the interlock reads false,
+    the fingers' further moves change no target, and engaging again resumes nothing until the
+    gesture moves."""
     page.send("mode", mode="synergy_absolute")
     page.engage()
     _two_fingers(page)
     _pinch(page, 900.0, 600.0, frames=10)
     page.send("interlock", engaged=False)
-    assert page.held() and page.runtime.state()["interlock"] is False
+    assert page.runtime.state()["interlock"] is False and page.brakes_to_rest()
     frozen = page.joints()
     _pinch(page, 600.0, 250.0, frames=10)
     assert page.joints() == frozen
@@ -258,7 +265,7 @@ def test_heartbeat_loss_stops_the_robot_after_250_ms(page: Page) -> None:
     page.at(last + HEARTBEAT_TIMEOUT_S - 0.001)
     assert page.runtime.interlock
     page.at(last + HEARTBEAT_TIMEOUT_S)
-    assert not page.runtime.interlock and page.held()
+    assert not page.runtime.interlock and page.brakes_to_rest()
     page.send("heartbeat")  # a late heartbeat does not engage again
     assert not page.runtime.interlock
     page.engage()
@@ -266,20 +273,21 @@ def test_heartbeat_loss_stops_the_robot_after_250_ms(page: Page) -> None:
 
 
 def test_a_closed_socket_stops_the_robot_and_lifts_the_fingers(page: Page) -> None:
-    """``controller_lost``: the robot stops, the interlock reads false, no gesture is left."""
+    """``controller_lost``: the robot brakes to rest, the interlock reads false, no gesture is
+    left."""
     page.send("mode", mode="synergy_absolute")
     page.engage()
     page.pointers((1, "down", 500, 500), (2, "down", 900, 600))
     page.send("axis", joint="lwr_arm_0_joint", velocity=0.3)
     page.wait(0.2)
     page.runtime.controller_lost(page.clock.now())
-    assert page.held() and not page.runtime.interlock
     assert page.runtime.state()["gestures"] == []
+    assert not page.runtime.interlock and page.brakes_to_rest()
 
 
-def test_stop_copies_the_measured_values_and_all_zero_needs_the_interlock(page: Page) -> None:
-    """``stop`` makes the targets the measured values; ``all_zero`` is refused while released
-    (nothing changes) and, held, sets every target to 0 within its limits."""
+def test_stop_brakes_to_rest_and_all_zero_needs_the_interlock(page: Page) -> None:
+    """``stop`` brakes the robot to rest, refusing moves until then; ``all_zero`` is refused
+    while released (nothing changes) and, held, sets every target to 0 within its limits."""
     page.send("mode", mode="axes")
     before = page.joints()
     with pytest.raises(RefusedError):
@@ -292,7 +300,9 @@ def test_stop_copies_the_measured_values_and_all_zero_needs_the_interlock(page: 
     page.wait(0.3)
     assert page.joints()["MFJ3"] > before["MFJ3"] + 0.2
     page.send("stop")
-    assert page.held()
+    with pytest.raises(RefusedError, match="braking"):
+        page.send("axis", joint="MFJ3", velocity=0.5)
+    assert page.brakes_to_rest()
     page.send("all_zero", confirm=True)
     for spec in page.runtime.axes.specs:
         assert page.joints()[spec.name] == min(max(0.0, spec.lower), spec.upper)
@@ -334,24 +344,33 @@ def _speed(page: Page, joint: str, seconds: float) -> float:
 
 
 def test_speed_scale_slows_a_move_in_progress(page: Page) -> None:
-    """Lowering the speed scale mid-move slows the joints from the next tick on: All Zero's
-    arm move and a constant-speed finger move both go at the new fraction of their maximum
-    speed; ``state.speed_scale`` shows the new value under the configured maximum."""
+    """Lowering the speed scale mid-move below a joint's speed brakes the robot to rest
+    (PROTOCOL.md "Stopping"); lowering it above the speeds slows All Zero's move without a
+    stop; later moves go at the new fraction of their maximum speed; ``state.speed_scale``
+    shows the new value under the configured maximum."""
     page.send("mode", mode="axes")
     page.engage()
     specs = {spec.name: spec for spec in page.runtime.axes.specs}
+    page.send("axis", joint="FFJ3", velocity=10.0)  # as fast as allowed
+    page.wait(0.3)
+    assert _speed(page, "FFJ3", 0.05) == pytest.approx(specs["FFJ3"].max_velocity, rel=0.02)
+    page.send("speed_scale", value=0.25)
+    assert page.runtime.state()["speed_scale"] == {"value": 0.25, "max": 1.0}
+    assert page.runtime.axes.braking and page.brakes_to_rest()
+    page.send("axis", joint="FFJ3", velocity=-10.0)
+    page.wait(0.2)
+    assert _speed(page, "FFJ3", 0.1) == pytest.approx(0.25 * specs["FFJ3"].max_velocity, rel=0.02)
+    page.send("axis", joint="FFJ3", velocity=0.0)
+    page.wait(0.5)
     page.send("all_zero", confirm=True)
     start, goal = page.joints("current_target"), page.joints()
     arm = max(ARM_JOINTS, key=lambda name: abs(goal[name] - start[name]))
-    assert abs(goal[arm] - start[arm]) > 0.2, "All Zero should move an arm joint far"
-    fast = _speed(page, arm, 0.05)
-    assert fast == pytest.approx(specs[arm].max_velocity, rel=0.25)
-    page.send("speed_scale", value=0.25)
-    assert page.runtime.state()["speed_scale"] == {"value": 0.25, "max": 1.0}
-    slow = _speed(page, arm, 0.1)
-    assert slow == pytest.approx(0.25 * specs[arm].max_velocity, rel=0.15)
-    page.send("axis", joint="FFJ3", velocity=10.0)  # as fast as allowed
-    assert _speed(page, "FFJ3", 0.1) == pytest.approx(0.25 * specs["FFJ3"].max_velocity, rel=0.15)
+    assert abs(goal[arm] - start[arm]) > 1.0, "All Zero should move an arm joint far"
+    page.wait(1.0)
+    page.send("speed_scale", value=0.3)  # above every joint's speed so far: no stop
+    assert not page.runtime.axes.braking
+    top = max(_speed(page, arm, 0.1) for _ in range(30))
+    assert top == pytest.approx(0.3 * specs[arm].max_velocity, rel=0.05)
 
 
 def test_speed_scale_above_the_configured_ceiling_is_refused(model: RobotModel) -> None:
@@ -395,6 +414,7 @@ def test_speed_scale_works_without_the_interlock_and_outlives_the_controller(
     page.engage()
     page.send("axis", joint="MFJ3", velocity=10.0)
     max_velocity = page.runtime.axes.specs[ALL_JOINTS.index("MFJ3")].max_velocity
+    page.wait(0.1)  # ramping up
     assert _speed(page, "MFJ3", 0.1) == pytest.approx(0.1 * max_velocity, rel=0.15)
 
 
@@ -410,14 +430,14 @@ def test_arm_steps_and_home_move_the_palm(page: Page, model: RobotModel) -> None
     start = model.frame_pose(model.q_from_dict(page.joints("measured")), "palm")[0]
     for _ in range(3):
         page.send("arm", step=[0.01, 0.0, -0.01])
-        page.wait(0.3)
+        page.wait(1.5)
     palm = page.runtime.state()["palm"]
     assert np.allclose(palm, start + np.array([0.03, 0.0, -0.03]), atol=1e-9)
     reached = model.frame_pose(model.q_from_dict(page.joints("measured")), "palm")[0]
     assert np.linalg.norm(reached - np.array(palm)) < 0.001
     assert page.runtime.state()["ik"]["ok"] is True
     page.send("arm", home=True)
-    page.wait(1.5)
+    page.wait(6.0)
     assert page.runtime.state()["palm"] == [0.0, -1.2, 1.17]
     reached = model.frame_pose(model.q_from_dict(page.joints("measured")), "palm")[0]
     assert np.linalg.norm(reached - np.array(HOME_PALM_POSITION)) < 0.001
@@ -439,7 +459,7 @@ def test_fingertips_follow_the_fingers(page: Page, model: RobotModel) -> None:
     page.send("mode", mode="fingertips")
     page.engage()
     page.pointers((1, "down", 400.0, 900.0), (2, "down", 620.0, 300.0))
-    page.wait(2.0)
+    page.wait(6.0)
     tips = page.runtime.state()["fingertips"]
     assert [t["link"] for t in tips] == ["thtip", "fftip"]
     q = model.q_from_dict(page.joints("measured"))
@@ -459,12 +479,21 @@ def test_poll_runs_whole_ticks_and_next_due_is_the_next_tick(page: Page) -> None
     earlier heartbeat deadline or settle-lock end."""
     page.engage()
     page.send("axis", joint="FFJ3", velocity=1.0)
+    reference = axis_manager(page.runtime.model, page.settings)  # the same axes, ticked here
+    reference.set_speed_scale(page.runtime.axes.speed_scale)
+    for _ in range(20):
+        reference.measure(page.runtime.axes.snapshot().as_dict("current_target"))
+    reference.set_interlock(True)
+    reference.start_moving("FFJ3", 1.0)
     t0 = page.clock.now()
-    start = page.joints("current_target")["FFJ3"]
     page.clock.set(t0 + 0.1)
     page.runtime.poll(t0 + 0.1)
-    moved = page.joints("current_target")["FFJ3"] - start
-    assert 0.08 <= moved <= 0.11  # 1 rad/s for 10 ticks (9 or 10 depending on the grid)
+    after = []
+    for _ in range(10):
+        reference.tick()
+        after.append(reference.snapshot().as_dict("current_target")["FFJ3"])
+    # 10 ticks (9 depending on the grid) of the same generator
+    assert page.joints("current_target")["FFJ3"] in after[-2:]
     due = page.runtime.next_due()
     assert page.clock.now() < due <= page.clock.now() + 0.01 + 1e-9
 
@@ -555,8 +584,9 @@ def test_a_backend_that_falls_silent_makes_the_robot_lost_once_and_then_starts_a
 
 
 def test_close_holds_the_robot_and_closes_the_backends(model: RobotModel) -> None:
-    """``close`` stops the robot (targets := measured) and holds it there, then closes the
-    backends."""
+    """``close`` stops the robot and holds it, then closes the backends: with a ``wait`` it
+    ticks on (waiting for each tick) until the braking stop is over, so the robot gets the
+    whole ramp and holds where it came to rest."""
     clock = VirtualClock()
     sim = SimulatedRobot(
         axis_specs(model),
@@ -572,9 +602,9 @@ def test_close_holds_the_robot_and_closes_the_backends(model: RobotModel) -> Non
         parse_client_message('{"type":"axis","t":0,"joint":"lwr_arm_0_joint","velocity":0.5}'),
         0.3,
     )
-    clock.set(0.5)
-    runtime.poll(0.5)
-    runtime.close()
+    clock.set(1.5)
+    runtime.poll(1.5)
+    runtime.close(wait=clock.advance)
     snap = runtime.axes.snapshot()
     assert snap.target == snap.current_target and not snap.interlock
     assert sim.commanded["lwr_arm_0_joint"] == pytest.approx(snap.target[0])

@@ -14,8 +14,10 @@ TAMS); the bridge answers each with exactly one command datagram (``fri_packets`
   once the quality is back. ``problem`` and ``status`` say why.
 - **Interpolation** (``JointInterpolator``): each target from the AxisManager (every
   ``target_period_s``, 10 ms at 100 Hz) is approached linearly over one target period, one step
-  per FRI cycle, each step at most ``max_velocity * velocity_scale * cycle`` and never beyond the
-  joint limits. A target older than ``target_timeout_s`` is dropped: the arm holds still.
+  per FRI cycle, each step at most ``max_velocity * velocity_scale * cycle``, each change of
+  velocity at most the joint's stop deceleration (the most the AxisManager commands) times the
+  cycle, never beyond the joint limits. A target older than ``target_timeout_s`` is dropped:
+  the arm comes to rest and holds still.
 - Packet loss is tolerated: each measurement that arrives gets its answer. A silence longer than
   ``session_timeout_s`` ends the session; the next one mirrors again until command mode.
 
@@ -39,7 +41,7 @@ from mtrc.bridge_settings import FriBridgeSettings
 from mtrc.clock import Clock
 from mtrc.errors import ConfigError
 from mtrc.names import ARM_JOINTS
-from mtrc.robot.axes import AxisSpec, step_towards
+from mtrc.robot.axes import AxisSpec
 from mtrc.robot.bridges.common import Backoff, BridgeBase, BridgeConnectionError
 from mtrc.robot.bridges.fri_packets import (
     CMD_DATAGRAM_ID,
@@ -52,6 +54,7 @@ from mtrc.robot.bridges.fri_packets import (
     MsrPacket,
     PacketError,
 )
+from mtrc.robot.tracking import follow
 
 __all__ = ["FriBridge", "FriStatus", "JointInterpolator"]
 
@@ -63,12 +66,20 @@ _QUALITY = {"bad": FriQuality.BAD, "ok": FriQuality.OK, "perfect": FriQuality.PE
 
 
 class JointInterpolator:
-    """Joint positions from sparse targets to every FRI cycle, velocity- and limit-bounded.
+    """Joint positions from sparse targets to every FRI cycle, within the velocity,
+    acceleration and position limits.
+
+    Each target is approached linearly over one target period (the reference); the commanded
+    position follows that reference like the simulated robot's joints do
+    (``mtrc.robot.tracking.follow``): exactly while the reference respects ``max_velocity``
+    and ``max_acceleration`` (the AxisManager's commands do), else as fast as those allow,
+    without overshooting a reference that stands still.
 
     Args:
         lower, upper: joint limits [rad].
         max_velocity: per joint [rad/s].
         target_period: a new target is reached linearly over this time [s].
+        max_acceleration: per joint [rad/s^2]; None: unbounded (velocity limit only).
     """
 
     def __init__(
@@ -77,42 +88,72 @@ class JointInterpolator:
         upper: FloatArray,
         max_velocity: FloatArray,
         target_period: float,
+        max_acceleration: FloatArray | None = None,
     ) -> None:
         self.lower, self.upper = lower.astype(np.float64), upper.astype(np.float64)
         self._vmax = max_velocity.astype(np.float64)
+        self._amax = (
+            np.full(len(lower), np.inf)
+            if max_acceleration is None
+            else max_acceleration.astype(np.float64)
+        )
         self._period = float(target_period)
         self.position: FloatArray = np.zeros(len(lower))
+        self.velocity: FloatArray = np.zeros(len(lower))
         self._from = self.position.copy()
         self._to = self.position.copy()
+        self._reference = self.position.copy()
         self._t = 0.0
 
     def start(self, position: FloatArray) -> None:
-        """Begin at ``position`` [rad] (the robot's commanded position) and hold there."""
+        """Begin at ``position`` [rad] (the robot's commanded position), at rest, and hold."""
         self.position = np.asarray(position, dtype=np.float64).copy()
+        self.velocity = np.zeros(len(self.position))
+        self._reference = self.position.copy()
         self.hold()
 
     def hold(self) -> None:
-        """Stay where the last step ended."""
-        self._from = self.position.copy()
-        self._to = self.position.copy()
+        """Come to rest as soon as the acceleration limit allows, and stay there."""
+        brake = np.where(
+            np.isfinite(self._amax), self.velocity * np.abs(self.velocity) / (2 * self._amax), 0.0
+        )
+        self._from = self.position + brake
+        self._to = self._from.copy()
+        self._reference = self._from.copy()
         self._t = self._period
 
     def retarget(self, target: FloatArray) -> None:
         """Head for ``target`` [rad] (clipped into the limits) over one target period."""
-        self._from = self.position.copy()
+        self._from = self._reference.copy()
         self._to = np.clip(target, self.lower, self.upper)
         self._t = 0.0
 
     def step(self, dt: float) -> FloatArray:
         """Advance one cycle of ``dt`` [s]; return the position to command [rad].
 
-        Never moves a joint faster than its ``max_velocity``; inside the limits it stays inside,
-        and a joint that started outside only moves towards them.
+        Never moves a joint faster than its ``max_velocity`` nor changes its velocity by more
+        than ``max_acceleration * dt``; inside the limits it stays inside, and a joint that
+        started outside only moves towards them.
         """
         self._t = min(self._t + dt, self._period)
         alpha = self._t / self._period
-        desired = np.clip(self._from + (self._to - self._from) * alpha, self.lower, self.upper)
-        self.position = step_towards(self.position, desired, self._vmax * dt)
+        reference = np.clip(self._from + (self._to - self._from) * alpha, self.lower, self.upper)
+        reference_velocity = (reference - self._reference) / dt
+        self._reference = reference
+        amax = np.minimum(self._amax, 1e12)  # unbounded: any change within one step
+        position, velocity = follow(
+            self.position, self.velocity, reference, reference_velocity, self._vmax, amax, dt
+        )
+        inside = (self.position >= self.lower) & (self.position <= self.upper)
+        clipped = np.clip(position, self.lower, self.upper)
+        outside_towards = np.where(
+            self.position < self.lower,
+            np.minimum(np.maximum(position, self.position), self.upper),
+            np.maximum(np.minimum(position, self.position), self.lower),
+        )
+        new = np.where(inside, clipped, outside_towards)
+        self.velocity = np.where(new == position, velocity, (new - self.position) / dt)
+        self.position = new
         return self.position.copy()
 
 
@@ -170,6 +211,7 @@ class FriBridge(BridgeBase):
             np.array([s.upper for s in wire]),
             np.array([s.max_velocity * settings.velocity_scale for s in wire]),
             settings.target_period_s,
+            np.array([s.stop_deceleration for s in wire]),
         )
         self._lock = threading.Lock()
         self._target: FloatArray | None = None
