@@ -1,11 +1,12 @@
 """``SimulatedRobot``: the default backend, a kinematic simulation of the arm and the hand.
 
 Each joint behaves like a position-controlled joint (the coupled finger joints J1 and J2 are
-tracked each, as commanded): its servo follows the commanded position through a first-order lag
-of ``lag_s`` (default 20 ms), under its spec's velocity limit and an acceleration limit
+tracked each, as commanded): its servo follows the commanded position ``lag_s`` late (default
+20 ms, whole steps), under its spec's velocity limit and an acceleration limit
 (``mtrc.robot.tracking.follow``), and never leaves its position limits. So a command that
-respects the joint's limits is followed smoothly a little behind, and a command that stops is
-followed to rest without overshoot, as on a real arm. The simulation integrates in fixed steps
+respects the joint's limits is followed exactly, a little behind; a jump is approached as fast
+as the limits allow and a command that stands still is reached without overshoot, as on a real
+arm. The simulation integrates in fixed steps
 of 1 / ``rate_hz`` on the Runtime's clock and produces one measured sample per step (a command
 sent at a tick shows in the samples from the next tick on).
 
@@ -29,6 +30,7 @@ samples, bit for bit, however the polls split the time.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from typing import Final
 
@@ -56,7 +58,7 @@ ACCELERATION_HEADROOM: Final = 2.0
 """Default acceleration limit of a joint = this times its stop deceleration [rad/s^2]."""
 
 DEFAULT_LAG_S: Final = 0.02
-"""The servo's first-order lag behind the commanded position [s] (assumption)."""
+"""How late the servo follows the commanded position [s] (assumption)."""
 
 HALL_RESOLUTION_RAD: Final = math.radians(0.2)
 """The Shadow hand's joint sensors are accurate to 0.2 degrees (seed 3.2) [rad]."""
@@ -82,7 +84,7 @@ class SimulatedRobot:
         rate_hz: integration and sample rate [Hz].
         max_acceleration: [rad/s^2], one value for all joints or per joint name (missing names
             get ``ACCELERATION_HEADROOM`` times their stop deceleration).
-        lag_s: the servo lag's time constant [s] (>= 0; 0: no lag).
+        lag_s: how late the servo follows the command [s] (>= 0, rounded to whole steps).
         noise_rad: measurement noise half-width [rad], one value or per joint name (missing
             names get their group's default from ``DEFAULT_NOISE_RAD``).
         seed: seeds the measurement noise.
@@ -127,7 +129,7 @@ class SimulatedRobot:
         self._vmax = np.array([s.max_velocity for s in self._specs], dtype=np.float64)
         if not (math.isfinite(lag_s) and lag_s >= 0.0):
             raise ConfigError(f"the servo lag must be >= 0 s, not {lag_s}")
-        self._follow = 1.0 - math.exp(-self._dt / lag_s) if lag_s > 0.0 else 1.0
+        self._lag_steps = round(lag_s * self._rate_hz)
         headroom = {s.name: ACCELERATION_HEADROOM * s.stop_deceleration for s in self._specs}
         self._amax = self._per_joint(max_acceleration, headroom, "acceleration")
         if not np.all(self._amax > 0.0):
@@ -138,7 +140,8 @@ class SimulatedRobot:
         self._pos = self._initial_positions(initial)
         self._vel = np.zeros(len(self._joints))
         self._cmd = self._pos.copy()
-        self._ref = self._pos.copy()  # the servo's lagged reference [rad]
+        self._ref = self._pos.copy()  # the servo's reference: the command lag_s ago [rad]
+        self._delay: deque[FloatArray] = deque([self._pos.copy()] * self._lag_steps)
         self._rng = np.random.default_rng(seed)
         self._connected = False
         self._t0 = 0.0
@@ -173,6 +176,7 @@ class SimulatedRobot:
         self._steps = 0
         self._vel[:] = 0.0  # a robot that was disconnected stood still
         self._ref = self._pos.copy()
+        self._delay = deque([self._cmd.copy()] * self._lag_steps)
 
     def close(self) -> None:
         """Stop the simulation; the robot keeps its state for a later ``connect``."""
@@ -239,9 +243,9 @@ class SimulatedRobot:
     # ---- the simulation --------------------------------------------------------------------
 
     def _integrate(self) -> None:
-        """One step: the servo's reference lags towards the command; the joint follows it."""
-        previous = self._ref
-        self._ref = previous + (self._cmd - previous) * self._follow
+        """One step: the servo's reference is the command ``lag_s`` ago; the joint follows it."""
+        self._delay.append(self._cmd.copy())
+        previous, self._ref = self._ref, self._delay.popleft()
         ref_velocity = (self._ref - previous) / self._dt
         pos, vel = follow(
             self._pos, self._vel, self._ref, ref_velocity, self._vmax, self._amax, self._dt

@@ -24,7 +24,7 @@ SPECS = (
 )
 NAMES = tuple(s.name for s in SPECS)
 HOME = {"lwr_arm_0_joint": 0.0, "lwr_arm_1_joint": 0.5, "FFJ3": 0.0, "THJ5": 0.2}
-ACCEL = {"arm": 2.0, "hand": 20.0}
+ACCEL = {s.name: 2.0 * s.stop_deceleration for s in SPECS}  # the simulation's default
 
 
 def robot(seed: int = 0, noise: float | None = 0.0) -> tuple[SimulatedRobot, VirtualClock]:
@@ -81,7 +81,7 @@ def test_it_samples_at_100_hz_on_the_given_clock() -> None:
 
 def test_it_converges_to_a_command_within_velocity_and_acceleration_limits() -> None:
     """A commanded pose is reached exactly, without overshoot, never faster than each joint's
-    max velocity or acceleration (2 rad/s^2 arm, 20 rad/s^2 hand by default)."""
+    max velocity or acceleration (by default twice each joint's stop deceleration)."""
     sim, clock = robot()
     command = {"lwr_arm_0_joint": 1.0, "lwr_arm_1_joint": -0.4, "FFJ3": 1.5, "THJ5": -0.9}
     sim.send(command)
@@ -91,12 +91,12 @@ def test_it_converges_to_a_command_within_velocity_and_acceleration_limits() -> 
         steps = np.diff(xs)
         accel = np.diff(np.concatenate([[0.0], steps]))
         assert np.all(np.abs(steps) <= spec.max_velocity * DT + 1e-12), spec.name
-        assert np.all(np.abs(accel) <= ACCEL[spec.group] * DT * DT * (1 + 1e-9)), spec.name
+        assert np.all(np.abs(accel) <= ACCEL[spec.name] * DT * DT * (1 + 1e-9)), spec.name
         direction = math.copysign(1.0, command[spec.name] - HOME[spec.name])
         assert np.all(direction * (xs - command[spec.name]) <= 1e-12), spec.name
         assert xs[-1] == command[spec.name]
-    # 1 rad at 2 rad/s^2 with 1.9 rad/s max: about 2 * sqrt(1 / 2) = 1.41 s, accelerating then
-    # braking; it is there well before 2 s.
+    # 1 rad at 2.53 rad/s^2 with 1.9 rad/s max: about 2 * sqrt(1 / 2.53) = 1.26 s, accelerating
+    # then braking (plus the 20 ms lag); it is there well before 2 s.
     arm0 = track(samples, "lwr_arm_0_joint")
     assert arm0[int(2.0 / DT)] == 1.0
 
