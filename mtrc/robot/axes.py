@@ -338,6 +338,7 @@ class AxisManager:
         self._current = np.full(n, np.nan)
         self._measured = np.full(n, np.nan)
         self._velocity = np.zeros(n)  # constant moves [rad/s]; 0 = none
+        self._speed_cap = np.full(n, np.inf)  # a constant move ending at a limit keeps its speed
         self._aim = np.full(n, AIM_POSITION, dtype=np.int64)
         self._decel = self._accel.copy()  # [rad/s^2] of AIM_STOP axes
         self._braking = np.zeros(n, dtype=bool)  # part of a braking stop (targets refused)
@@ -544,7 +545,8 @@ class AxisManager:
         if not aims.any() and gen.at_rest(target):
             return False
         before = gen.position.copy()
-        gen.step(aims, target, self._velocity[idx], self._max_speed[idx], self._decel[idx])
+        vmax = np.minimum(self._max_speed[idx], self._speed_cap[idx])
+        gen.step(aims, target, self._velocity[idx], vmax, self._decel[idx])
         self._finish_stops(idx, gen, before)
         moving = self._aim[idx] == AIM_VELOCITY
         if moving.any():
@@ -554,14 +556,16 @@ class AxisManager:
 
     def _guard_limits(self, idx: IntArray, gen: GroupGenerator) -> None:
         """A constant move that could not stop before its limit at the motion acceleration
-        (with two ticks to spare) ends: the axis heads for the limit and stops on it."""
+        (an upper bound of the jerk-limited braking distance, two ticks to spare) ends: the
+        axis heads for the limit and stops on it."""
         moving = self._aim[idx] == AIM_VELOCITY
         if not moving.any():
             return
         v = self._velocity[idx]
         speed = np.abs(gen.velocity)
         a, j = self._accel[idx], self._jerk[idx]
-        braking_distance = speed * (speed / a + a / j) / 2.0 + 2.0 * speed * self._dt
+        top = speed + a * a / (2.0 * j)  # if still accelerating at a: undo that first
+        braking_distance = top * a / j + top * (top / a + a / j) / 2.0 + 2.0 * speed * self._dt
         limit = np.where(v > 0.0, self._upper[idx], self._lower[idx])
         room = (limit - gen.position) * np.sign(v)
         ending = moving & (room <= braking_distance)
@@ -569,6 +573,7 @@ class AxisManager:
             where = idx[ending]
             self._aim[where] = AIM_POSITION
             self._target[where] = limit[ending]
+            self._speed_cap[where] = np.abs(v[ending])
             self._velocity[where] = 0.0
 
     def _finish_stops(self, idx: IntArray, gen: GroupGenerator, before: FloatArray) -> None:
@@ -638,6 +643,7 @@ class AxisManager:
         )
         self._target[where] = clipped
         self._velocity[where] = 0.0
+        self._speed_cap[where] = np.inf
         self._aim[where] = AIM_POSITION
         if force:
             self._force(where, clipped)
@@ -676,6 +682,7 @@ class AxisManager:
         else:
             self._aim[i] = AIM_VELOCITY
             self._velocity[i] = v
+        self._speed_cap[i] = np.inf
         self._notify()
         return v
 
@@ -722,6 +729,7 @@ class AxisManager:
                 self._target[i] = min(max(0.0, spec.lower), spec.upper)
                 self._aim[i] = AIM_POSITION
         self._velocity[:] = 0.0
+        self._speed_cap[:] = np.inf
         self._notify()
 
     # ---- speed scale -----------------------------------------------------------------------
@@ -820,6 +828,7 @@ class AxisManager:
         self._target[idx] = held
         self._current[idx] = held
         self._velocity[idx] = 0.0
+        self._speed_cap[idx] = np.inf
         self._aim[idx] = AIM_POSITION
         self._braking[idx] = False
         self._generators[group].reset(held)

@@ -1,4 +1,5 @@
-"""AxisManager (seed 5.4): rate limits, limits, initialisation, interlock, stop, all-zero."""
+"""AxisManager (seed 5.4): jerk-limited motion, limits, initialisation, interlock, braking
+stops, all-zero."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from mtrc.robot.axes import (
     AxesSnapshot,
     AxisManager,
     AxisSpec,
+    BrakingError,
     InterlockError,
     NonFiniteValueError,
     NotControllableError,
@@ -149,20 +151,72 @@ def test_a_non_finite_measurement_is_rejected_whole() -> None:
 # ---- moving to targets -------------------------------------------------------------------
 
 
-def test_a_target_is_reached_after_ceil_distance_over_step_ticks() -> None:
-    """An axis travels at its maximum speed: 1 rad at 0.7 rad/s and 100 Hz takes 143 ticks."""
+def trace(manager: AxisManager, ticks: int) -> np.ndarray:
+    """The current targets before and after each of ``ticks`` ticks, shape (ticks + 1, n)."""
+    path = [manager.snapshot().current_target]
+    for _ in range(ticks):
+        manager.tick()
+        path.append(manager.snapshot().current_target)
+    return np.array(path)
+
+
+def derivatives(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Velocity, acceleration and jerk of a path sampled every tick, by finite differences."""
+    v = np.diff(path, axis=0) * RATE
+    a = np.diff(v, axis=0) * RATE
+    return v, a, np.diff(a, axis=0) * RATE
+
+
+def within_limits(path: np.ndarray, specs: tuple[AxisSpec, ...] = SPECS) -> None:
+    """Every commanded velocity, acceleration and jerk within the axes' limits (braking may
+    decelerate at the stop deceleration), up to float rounding."""
+    v, a, j = derivatives(path)
+    for k, spec in enumerate(specs):
+        assert np.abs(v[:, k]).max(initial=0.0) <= spec.max_velocity * (1 + 1e-9), spec.name
+        assert np.abs(a[:, k]).max(initial=0.0) <= spec.stop_deceleration + 1e-6, spec.name
+        assert np.abs(j[:, k]).max(initial=0.0) <= spec.jerk * (1 + 1e-6) + 1e-3, spec.name
+
+
+def test_a_target_is_reached_time_optimally_within_the_velocity_acceleration_and_jerk_limits() -> (
+    None
+):
+    """1.5 rad at 0.7 rad/s, 0.5 rad/s^2 and 10 rad/s^3 (the arm's defaults) takes at least
+    the acceleration-limited minimum, 1.5 / 0.7 + 0.7 / 0.5 = 3.54 s, and at most that plus the
+    two jerk ramps (2 x 0.05 s); the axis ends exactly on its target, at rest, never past it,
+    at top speed 0.7 rad/s and accelerating no more than 0.5 rad/s^2."""
     manager = ready()
     start = HOME["lwr_arm_1_joint"]
-    manager.set_targets({"lwr_arm_1_joint": start + 1.0})
-    expected_ticks = math.ceil(1.0 / (0.7 / RATE))
-    assert expected_ticks == 143
-    for k in range(1, expected_ticks):
-        result = manager.tick()
-        assert result.moved
-        assert current(manager)["lwr_arm_1_joint"] == pytest.approx(start + k * 0.007)
-    manager.tick()
-    assert current(manager)["lwr_arm_1_joint"] == start + 1.0
+    manager.set_targets({"lwr_arm_1_joint": start + 1.5})
+    path = trace(manager, 500)
+    joint = path[:, NAMES.index("lwr_arm_1_joint")]
+    arrived = int(np.argmax(joint == start + 1.5))
+    assert 1.5 / 0.7 + 0.7 / 0.5 <= arrived / RATE <= 1.5 / 0.7 + 0.7 / 0.5 + 0.1 + 0.02
+    assert np.all(joint <= start + 1.5) and np.all(np.diff(joint) >= 0.0)
+    v, a, _ = derivatives(path)
+    assert np.abs(v[:, 1]).max() == pytest.approx(0.7)
+    assert np.abs(a[:, 1]).max() <= 0.5 + 1e-9
+    within_limits(path)
     assert not manager.tick().moved
+    assert manager.commanded_velocity()["lwr_arm_1_joint"] == 0.0
+
+
+def test_joints_of_a_group_start_and_end_together() -> None:
+    """A move of several joints of one group is synchronised: they start on the same tick and
+    arrive on the same tick, however different their distances; from rest they move on a
+    straight line in joint space (each joint's share of the way is the same at every tick)."""
+    manager = ready()
+    goal = {"lwr_arm_0_joint": 1.1, "lwr_arm_1_joint": -0.1, "FFJ3": 1.5, "FFJ2": 0.25}
+    manager.set_targets(goal)
+    path = trace(manager, 400)
+    for group in (("lwr_arm_0_joint", "lwr_arm_1_joint"), ("FFJ3", "FFJ2")):
+        cols = [NAMES.index(name) for name in group]
+        done = [int(np.argmax(path[:, c] == goal[n])) for c, n in zip(cols, group, strict=True)]
+        assert done[0] == done[1] > 10, group
+        share = [
+            (path[:, c] - HOME[n]) / (goal[n] - HOME[n]) for c, n in zip(cols, group, strict=True)
+        ]
+        assert np.allclose(share[0], share[1], atol=1e-9), group
+    within_limits(path)
 
 
 def test_targets_are_clipped_into_the_limits() -> None:
@@ -180,45 +234,54 @@ def test_force_jumps_the_current_target() -> None:
     assert manager.tick().commands["hand"]["FFJ2"] == 1.2
 
 
-def test_speed_scale_halves_the_speed() -> None:
-    """speed_scale 0.5 moves every axis half as far per tick, so a move takes twice as long."""
-    full, half = ready(), ready(speed_scale=0.5)
-    for manager in (full, half):
-        manager.set_targets({"lwr_arm_0_joint": 1.5, "FFJ3": 1.5})
-        manager.tick()
-    for name in ("lwr_arm_0_joint", "FFJ3"):
-        full_step = current(full)[name] - HOME[name]
-        half_step = current(half)[name] - HOME[name]
-        assert half_step == pytest.approx(full_step / 2)
-    assert half.max_speed("lwr_arm_0_joint") == pytest.approx(0.95)
+def test_speed_scale_halves_the_top_speed() -> None:
+    """speed_scale 0.5: every axis's top speed in a long move is half its maximum."""
+    for scale in (1.0, 0.5):
+        manager = ready(speed_scale=scale)
+        manager.set_targets({"lwr_arm_1_joint": 1.9, "FFJ3": 1.5})
+        v, _, _ = derivatives(trace(manager, 1500))
+        for name in ("lwr_arm_1_joint", "FFJ3"):
+            top = np.abs(v[:, NAMES.index(name)]).max()
+            assert top == pytest.approx(scale * SPECS[NAMES.index(name)].max_velocity)
+    assert ready(speed_scale=0.5).max_speed("lwr_arm_0_joint") == pytest.approx(0.95)
 
 
-def test_set_speed_scale_slows_a_move_in_progress_from_the_next_tick() -> None:
-    """Lowering the speed scale live mid-move shrinks every later tick's step to
-    v_max * s / f; the target stays, and the move still arrives."""
+def test_a_live_speed_scale_above_the_speeds_slows_a_move_and_one_below_brakes() -> None:
+    """Lowering the scale mid-move to a speed above every joint's current speed: the move
+    goes on, no faster than the new maximum, and arrives. Lowering it below a joint's speed
+    is a stop (PROTOCOL.md "Stopping"): every moving joint brakes to rest, never turning back,
+    moves are refused until then, and the targets are where the joints come to rest."""
     manager = ready()
-    manager.set_targets({"lwr_arm_0_joint": 1.5, "FFJ3": 1.5})
-    manager.tick()
-    assert current(manager)["lwr_arm_0_joint"] == pytest.approx(0.1 + 0.019)
-    manager.set_speed_scale(0.25)
-    before = current(manager)
-    manager.tick()
-    assert current(manager)["lwr_arm_0_joint"] - before["lwr_arm_0_joint"] == pytest.approx(
-        1.9 * 0.25 / RATE
-    )
-    assert current(manager)["FFJ3"] - before["FFJ3"] == pytest.approx(2.0 * 0.25 / RATE)
-    assert target(manager)["lwr_arm_0_joint"] == 1.5
-    assert manager.speed_scale == 0.25
-    assert manager.max_speed("FFJ3") == pytest.approx(0.5)
-    for _ in range(400):
-        manager.tick()
-    assert current(manager)["lwr_arm_0_joint"] == 1.5
+    manager.set_targets({"lwr_arm_0_joint": -2.5})
+    trace(manager, 20)  # the arm still slow: 0.5 rad/s^2 for 0.2 s
+    manager.set_speed_scale(0.3)
+    assert not manager.braking and target(manager)["lwr_arm_0_joint"] == -2.5
+    path = trace(manager, 1200)
+    assert current(manager)["lwr_arm_0_joint"] == -2.5
+    v, _, _ = derivatives(path)
+    assert np.abs(v[:, 0]).max() <= 0.3 * 1.9 * (1 + 1e-9)
+    manager.set_speed_scale(1.0)
+    manager.set_targets({"lwr_arm_0_joint": 2.5})
+    trace(manager, 400)
+    speed = abs(manager.commanded_velocity()["lwr_arm_0_joint"])
+    assert speed > 1.0
+    manager.set_speed_scale(0.1)
+    assert manager.braking
+    with pytest.raises(BrakingError):
+        manager.set_targets({"FFJ3": 1.0})
+    rest = target(manager)["lwr_arm_0_joint"]
+    path = trace(manager, 300)
+    assert np.all(np.diff(path[:, 0]) >= 0.0)
+    assert not manager.braking
+    assert current(manager)["lwr_arm_0_joint"] == pytest.approx(rest, abs=1e-9)
+    within_limits(path)
+    manager.set_targets({"FFJ3": 1.0})  # accepted again
 
 
 def test_set_speed_scale_clips_a_constant_move_and_works_without_the_interlock() -> None:
-    """A constant-speed move in progress is clipped to the new, lower maximum speed (raising
-    the scale again does not speed it up); changing the scale is allowed while locked and
-    changes no target; a scale outside (0, 1] is refused and changes nothing."""
+    """A constant-speed move still ramping up is clipped to the new, lower maximum speed
+    (raising the scale again does not speed it up); changing the scale is allowed while
+    locked and changes no target; a scale outside (0, 1] is refused and changes nothing."""
     manager = ready()
     manager.start_moving("lwr_arm_1_joint", -10.0)  # clipped to -0.7 rad/s
     manager.tick()
@@ -226,13 +289,12 @@ def test_set_speed_scale_clips_a_constant_move_and_works_without_the_interlock()
     manager.subscribe(changes.append)
     manager.set_speed_scale(0.5)
     assert changes, "observers were not told that the move slowed down"
-    before = current(manager)["lwr_arm_1_joint"]
-    manager.tick()
-    assert current(manager)["lwr_arm_1_joint"] - before == pytest.approx(-0.35 / RATE)
+    assert not manager.braking
+    trace(manager, 200)
+    assert manager.commanded_velocity()["lwr_arm_1_joint"] == pytest.approx(-0.35)
     manager.set_speed_scale(1.0)
-    before = current(manager)["lwr_arm_1_joint"]
-    manager.tick()
-    assert current(manager)["lwr_arm_1_joint"] - before == pytest.approx(-0.35 / RATE)
+    trace(manager, 50)
+    assert manager.commanded_velocity()["lwr_arm_1_joint"] == pytest.approx(-0.35)
     locked = ready(engaged=False)
     held = target(locked)
     locked.set_speed_scale(0.1)
@@ -246,43 +308,61 @@ def test_set_speed_scale_clips_a_constant_move_and_works_without_the_interlock()
 # ---- constant-speed moves ----------------------------------------------------------------
 
 
-def test_a_constant_move_ramps_at_its_speed_and_stops_at_the_limit() -> None:
-    """An axis button moves the axis at a constant speed until the limit, without an error."""
+def test_a_constant_move_ramps_up_to_its_speed_and_down_to_stop_at_the_limit() -> None:
+    """An axis button ramps the axis up to a constant speed (target = current target while it
+    moves) and, near the limit, ramps it down to stop exactly on the limit, never past it,
+    without an error."""
     manager = ready()
     used = manager.start_moving("FFJ3", 0.5)
     assert used == 0.5
-    for k in range(1, 11):
-        manager.tick()
-        assert current(manager)["FFJ3"] == pytest.approx(0.5 + k * 0.005)
-        assert target(manager)["FFJ3"] == current(manager)["FFJ3"]
-    for _ in range(300):
-        manager.tick()
-    assert current(manager)["FFJ3"] == 1.57
+    path = trace(manager, 300)
+    joint = path[:, NAMES.index("FFJ3")]
+    v, _, _ = derivatives(path)
+    assert v[0, 2] < 0.1 and np.abs(v[:, 2]).max() == pytest.approx(0.5)
+    assert np.all(np.diff(joint) >= 0.0) and np.all(joint <= 1.57)
+    assert current(manager)["FFJ3"] == 1.57 == target(manager)["FFJ3"]
+    within_limits(path)
     assert not manager.tick().moved
     manager.stop_moving("FFJ3")
     assert current(manager)["FFJ3"] == 1.57
 
 
-def test_a_constant_move_is_clipped_to_the_max_speed_and_zero_stops_it() -> None:
-    """A too-fast request moves at the axis's maximum speed; velocity 0 stops the axis."""
+def test_ending_a_constant_move_ramps_down_and_holds_where_it_comes_to_rest() -> None:
+    """Velocity 0 (the button released) ramps the axis down at its motion acceleration; it
+    holds where it comes to rest, which is its target at once."""
     manager = ready()
-    assert manager.start_moving("lwr_arm_1_joint", -10.0) == -0.7
-    manager.tick()
-    assert current(manager)["lwr_arm_1_joint"] == pytest.approx(-0.307)
-    assert manager.start_moving("lwr_arm_1_joint", 0.0) == 0.0
-    held = current(manager)["lwr_arm_1_joint"]
-    manager.tick()
-    assert current(manager)["lwr_arm_1_joint"] == held
+    manager.start_moving("FFJ3", 1.0)
+    trace(manager, 30)
+    at_release = current(manager)["FFJ3"]
+    manager.start_moving("FFJ3", 0.0)
+    rest = target(manager)["FFJ3"]
+    assert rest > at_release
+    path = trace(manager, 100)
+    assert np.all(np.diff(path[:, 2]) >= 0.0)
+    assert current(manager)["FFJ3"] == pytest.approx(rest, abs=1e-9)
+    assert target(manager)["FFJ3"] == current(manager)["FFJ3"]
+    within_limits(path)
 
 
-def test_a_constant_move_starts_where_the_axis_is_commanded_now() -> None:
-    """Pressing an axis button mid-move moves from the current command, not the old target."""
+def test_a_constant_move_is_clipped_to_the_max_speed() -> None:
+    """A too-fast request moves at the axis's maximum speed."""
+    manager = ready()
+    assert manager.start_moving("FFJ2", 10.0) == 2.0
+    trace(manager, 30)
+    assert manager.commanded_velocity()["FFJ2"] == pytest.approx(2.0)
+
+
+def test_a_constant_move_starts_from_the_axis_motion_now() -> None:
+    """Pressing an axis button mid-move continues from the current command and its speed:
+    no jump in position or speed, however the direction changes."""
     manager = ready()
     manager.set_targets({"lwr_arm_0_joint": 2.0})
-    manager.tick()
+    first = trace(manager, 100)
     manager.start_moving("lwr_arm_0_joint", -1.0)
-    manager.tick()
-    assert current(manager)["lwr_arm_0_joint"] == pytest.approx(0.1 + 0.019 - 0.01)
+    second = trace(manager, 400)
+    path = np.concatenate([first, second[1:]])
+    within_limits(path)
+    assert manager.commanded_velocity()["lwr_arm_0_joint"] == pytest.approx(-1.0)
 
 
 def test_a_target_cancels_a_constant_move() -> None:
@@ -291,8 +371,7 @@ def test_a_target_cancels_a_constant_move() -> None:
     manager.start_moving("FFJ2", 1.0)
     manager.tick()
     manager.set_targets({"FFJ2": 0.25})
-    for _ in range(10):
-        manager.tick()
+    within_limits(trace(manager, 100))
     assert current(manager)["FFJ2"] == 0.25
 
 
@@ -311,23 +390,26 @@ def test_the_manager_starts_locked() -> None:
         manager.all_zero(confirm=True)
 
 
-def test_releasing_the_interlock_holds_the_measured_pose_and_engaging_does_not_resume() -> None:
-    """Releasing copies measured values into targets and current targets; the old target is
-    forgotten, so engaging again leaves the robot where it is."""
+def test_releasing_the_interlock_brakes_to_rest_and_engaging_does_not_resume() -> None:
+    """Releasing brakes every moving axis to rest along its motion; the targets become the
+    rest positions at once, so engaging again leaves the robot where it stopped."""
     manager = ready()
-    manager.set_targets({"lwr_arm_0_joint": 2.0})
-    for _ in range(10):
-        manager.tick()
-    measured_now = {**HOME, "lwr_arm_0_joint": 0.25}
-    manager.measure(measured_now)
+    manager.set_targets({"lwr_arm_0_joint": 2.0, "FFJ3": 1.5})
+    trace(manager, 20)
     manager.set_interlock(False)
-    assert target(manager) == measured_now == current(manager)
+    rest = target(manager)
+    assert rest["lwr_arm_0_joint"] < 2.0 and rest["FFJ3"] < 1.5
     with pytest.raises(InterlockError):
         manager.set_targets({"lwr_arm_0_joint": 2.0})
+    path = trace(manager, 300)
+    assert np.all(np.diff(path[:, 0]) >= 0.0) and np.all(np.diff(path[:, 2]) >= 0.0)
+    within_limits(path)
+    held = current(manager)
+    assert held == pytest.approx(rest, abs=1e-9) and target(manager) == held
     manager.set_interlock(True)
     for _ in range(50):
         assert not manager.tick().moved
-    assert current(manager) == measured_now
+    assert current(manager) == held
 
 
 @settings(max_examples=40, deadline=None)
@@ -346,14 +428,17 @@ def test_releasing_the_interlock_holds_the_measured_pose_and_engaging_does_not_r
     ),
 )
 def test_while_locked_nothing_moves(moves: list[float], ops: list[tuple[str, object]]) -> None:
-    """Once the interlock is released, whatever happens, every command stays at the pose
-    measured when it was released, until it is engaged again."""
+    """Once the interlock is released and the robot has braked to rest, whatever happens,
+    every command stays where it came to rest, until the interlock is engaged again."""
     manager = ready()
     manager.set_targets(dict(zip(NAMES[:4], moves, strict=False)))
     for _ in range(7):
         manager.tick()
     manager.set_interlock(False)
+    rest = manager.snapshot().target
+    trace(manager, 300)  # braking to rest
     held = manager.snapshot()
+    assert held.target == pytest.approx(rest, abs=1e-9)
     for op, arg in ops:
         if op == "measure":
             assert isinstance(arg, list)
@@ -384,19 +469,25 @@ def test_while_locked_nothing_moves(moves: list[float], ops: list[tuple[str, obj
 # ---- stop and all-zero -------------------------------------------------------------------
 
 
-def test_stop_copies_the_measured_pose_and_cancels_moves() -> None:
-    """Stop halts every axis where the robot is (seed 5.4.6)."""
+def test_stop_brakes_to_rest_cancels_moves_and_refuses_moves_until_rest() -> None:
+    """Stop brakes every axis to standstill and holds there (PROTOCOL.md "Stopping"): a
+    constant move ends, nothing turns back, new targets are refused while braking and taken
+    again at rest; an axis at rest stays exactly where it is."""
     manager = ready()
     manager.set_targets({"lwr_arm_0_joint": 2.0})
     manager.start_moving("FFJ3", 1.0)
-    for _ in range(5):
-        manager.tick()
-    measured_now = {**HOME, "lwr_arm_0_joint": 0.15, "FFJ3": 0.52}
-    manager.measure(measured_now)
+    trace(manager, 20)
+    still = current(manager)["FFJ2"]
     manager.stop()
-    assert target(manager) == measured_now == current(manager)
-    for _ in range(5):
-        assert not manager.tick().moved
+    assert manager.braking
+    with pytest.raises(BrakingError):
+        manager.start_moving("FFJ2", 1.0)
+    path = trace(manager, 300)
+    assert np.all(np.diff(path[:, 0]) >= 0.0) and np.all(np.diff(path[:, 2]) >= 0.0)
+    assert np.all(path[:, 3] == still)
+    within_limits(path)
+    assert not manager.braking and target(manager) == current(manager)
+    manager.set_targets({"FFJ2": 1.0})
 
 
 def test_all_zero_needs_a_confirmation() -> None:
@@ -410,8 +501,9 @@ def test_all_zero_needs_a_confirmation() -> None:
     assert manager.snapshot() == before
 
 
-def test_all_zero_moves_every_controllable_axis_to_zero_at_the_rate_limit() -> None:
-    """Confirmed all-zero targets 0 (or the nearest limit) and moves there at max speed."""
+def test_all_zero_moves_every_controllable_axis_to_zero_through_the_generator() -> None:
+    """Confirmed all-zero targets 0 (or the nearest limit) and moves there within the limits,
+    arriving at rest."""
     manager = ready()
     manager.all_zero(confirm=True)
     targets = target(manager)
@@ -422,10 +514,8 @@ def test_all_zero_moves_every_controllable_axis_to_zero_at_the_rate_limit() -> N
         "FFJ2": 0.0,
         "FFJ1": 0.1,  # measured only: keeps its target
     }
-    manager.tick()
-    assert current(manager)["lwr_arm_1_joint"] == pytest.approx(-0.3 + 0.007)
-    for _ in range(100):
-        manager.tick()
+    path = trace(manager, 400)
+    within_limits(path)
     assert current(manager) == targets
 
 
@@ -491,8 +581,9 @@ def test_bad_specs_and_settings_are_configuration_errors() -> None:
 
 
 def test_a_lost_robot_stops_refuses_targets_and_reinitialises_after_20_fresh_samples() -> None:
-    """When joint states go stale the robot stops, targets are refused and nothing is sent
-    until 20 fresh samples arrive; then the targets start from the robot's new pose."""
+    """When joint states go stale the robot stops at its last measured values (nothing better
+    is known), targets are refused and nothing is sent until 20 fresh samples arrive; then the
+    targets start from the robot's new pose."""
     manager = ready()
     manager.set_targets({"lwr_arm_0_joint": 2.0})
     for _ in range(10):
@@ -515,14 +606,26 @@ def test_a_lost_robot_stops_refuses_targets_and_reinitialises_after_20_fresh_sam
     manager.set_targets({"FFJ3": 1.0})  # accepted again
 
 
-def test_losing_one_backend_waits_for_its_joints_only() -> None:
-    """If only the hand's joint states went stale, 20 fresh hand samples re-initialise."""
+def test_losing_one_group_holds_it_and_brakes_the_other() -> None:
+    """If only the hand's joint states went stale, the hand stops at its last measured values
+    and gets no commands; the arm, moving, brakes to rest (a bridge fault of another group)
+    and keeps being commanded; 20 fresh hand samples re-initialise the hand only."""
     manager = ready()
+    manager.set_targets({"lwr_arm_0_joint": 2.0})
+    trace(manager, 50)
+    moving = current(manager)["lwr_arm_0_joint"]
     manager.lose_robot(["FFJ3", "FFJ2", "FFJ1"])
+    assert manager.braking and target(manager)["lwr_arm_0_joint"] > moving
+    result = manager.tick()
+    assert list(result.commands) == ["arm"]
+    path = trace(manager, 300)
+    assert np.all(np.diff(path[:, 0]) >= 0.0)
+    arm_rest = current(manager)["lwr_arm_0_joint"]
     feed(manager, {n: HOME[n] for n in NAMES[:2]}, n=50)
     assert manager.snapshot().status == "lost"
     feed(manager, {n: HOME[n] for n in NAMES[2:]}, n=20)
     assert manager.snapshot().status == "ok"
+    assert current(manager)["lwr_arm_0_joint"] == arm_rest  # the arm keeps its command
 
 
 # ---- observers ---------------------------------------------------------------------------
@@ -564,9 +667,8 @@ SM_SPECS = (
     AxisSpec("c", "hand", 0.0, 1.5, 3.0, controllable=False),
 )
 SM_NAMES = tuple(s.name for s in SM_SPECS)
-SM_RATE = 50.0
+SM_RATE = 100.0
 SM_SCALE = 0.5
-SM_STEP = {s.name: s.max_velocity * SM_SCALE / SM_RATE for s in SM_SPECS}
 wide = st.floats(-3.0, 3.0, allow_nan=False)
 names = st.sampled_from(SM_NAMES)
 controllable = st.sampled_from(tuple(s.name for s in SM_SPECS if s.controllable))
@@ -579,10 +681,11 @@ class AxisManagerMachine(RuleBasedStateMachine):
     def __init__(self) -> None:
         super().__init__()
         self.m = AxisManager(SM_SPECS, SM_RATE, speed_scale=SM_SCALE, init_samples=3)
+        self.path: list[tuple[float, ...]] = []  # commanded positions since the last jump
 
-    def step(self, name: str) -> float:
-        """The largest step of axis ``name`` per tick at the live speed scale [rad]."""
-        return SM_STEP[name] * self.m.speed_scale / SM_SCALE
+    def jumped(self) -> None:
+        """The command may jump here (force, (re-)initialisation): differences start over."""
+        self.path = []
 
     @initialize(
         pose=st.lists(st.floats(-1.2, 2.2), min_size=4, max_size=4),
@@ -594,19 +697,27 @@ class AxisManagerMachine(RuleBasedStateMachine):
             self.m.measure(dict(zip(SM_NAMES, pose, strict=True)))
         self.m.set_interlock(engaged)
 
+    def _measure(self, values: dict[str, float]) -> None:
+        status = self.m.status
+        self.m.measure(values)
+        if self.m.status != status:
+            self.jumped()
+
     @rule(values=st.dictionaries(names, st.floats(-1.2, 2.2), min_size=1))
     def measure(self, values: dict[str, float]) -> None:
-        self.m.measure(values)
+        self._measure(values)
 
     @rule(pose=st.lists(st.floats(-1.2, 2.2), min_size=4, max_size=4))
     def measure_all(self, pose: list[float]) -> None:
-        self.m.measure(dict(zip(SM_NAMES, pose, strict=True)))
+        self._measure(dict(zip(SM_NAMES, pose, strict=True)))
 
     @rule(values=st.dictionaries(controllable, wide), force=st.booleans())
     def set_targets(self, values: dict[str, float], force: bool) -> None:
         before = self.m.snapshot()
         try:
             self.m.set_targets(values, force=force)
+            if force:
+                self.jumped()
         except RefusedError:
             assert self.m.snapshot() == before
 
@@ -626,7 +737,7 @@ class AxisManagerMachine(RuleBasedStateMachine):
     def start_moving(self, name: str, velocity: float) -> None:
         try:
             used = self.m.start_moving(name, velocity)
-            assert abs(used) <= self.step(name) * SM_RATE + 1e-12
+            assert abs(used) <= self.m.max_speed(name) + 1e-12
         except RefusedError:
             pass
 
@@ -641,8 +752,12 @@ class AxisManagerMachine(RuleBasedStateMachine):
     @rule(scale=st.floats(0.01, 1.0))
     def speed_scale(self, scale: float) -> None:
         before = self.m.snapshot()
+        speeds = self.m.commanded_velocity()
         self.m.set_speed_scale(scale)
-        assert self.m.snapshot() == before  # no target moves by a scale change
+        if all(abs(speeds[s.name]) <= s.max_velocity * scale for s in SM_SPECS):
+            assert self.m.snapshot() == before  # no stop, no target moves
+        else:
+            assert self.m.braking or self.m.status == "initializing"
 
     @rule(confirm=st.booleans())
     def all_zero(self, confirm: bool) -> None:
@@ -653,25 +768,33 @@ class AxisManagerMachine(RuleBasedStateMachine):
     @rule(joints=st.lists(names, max_size=2))
     def lose(self, joints: list[str]) -> None:
         self.m.lose_robot(joints or None)
+        self.jumped()  # a lost group's command jumps to its last measured values
 
     @rule(n=st.integers(1, 30))
     def tick(self, n: int) -> None:
         for _ in range(n):
             before = self.m.snapshot()
+            braking = self.m.braking
             result = self.m.tick()
             after = self.m.snapshot()
-            if not after.initialized:
+            if after.status == "initializing":
                 assert result.commands == {}
                 assert after == before
                 continue
-            for name, c0, c1 in zip(
-                SM_NAMES, before.current_target, after.current_target, strict=True
-            ):
-                assert abs(c1 - c0) <= self.step(name) + 1e-12, name
-            if not after.interlock:
+            if not after.interlock and not braking:
                 assert after == before and not result.moved
-            flat = {**result.commands["arm"], **result.commands["hand"]}
-            assert flat == after.as_dict("current_target")
+            flat = {name: rad for group in result.commands.values() for name, rad in group.items()}
+            assert flat == {n: v for n, v in after.as_dict("current_target").items() if n in flat}
+            if after.status == "ok":
+                assert set(flat) == set(SM_NAMES)
+            self.path.append(after.current_target)
+            self.check_limits()
+
+    def check_limits(self) -> None:
+        """Commanded velocity, acceleration and jerk within each axis's limits."""
+        if len(self.path) < 2:
+            return
+        within_limits(np.array(self.path[-4:]), SM_SPECS)
 
     @invariant()
     def within_limits(self) -> None:
@@ -685,18 +808,19 @@ class AxisManagerMachine(RuleBasedStateMachine):
     @invariant()
     def locked_means_holding(self) -> None:
         snap = self.m.snapshot()
-        if snap.initialized and not snap.interlock:
+        if snap.initialized and not snap.interlock and not self.m.braking:
             assert snap.target == snap.current_target
 
 
 AxisManagerMachine.TestCase.settings = settings(
     max_examples=60, stateful_step_count=30, deadline=None
 )
-test_axis_manager_rate_limit_and_limits_hold_for_any_sequence = AxisManagerMachine.TestCase
-test_axis_manager_rate_limit_and_limits_hold_for_any_sequence.__doc__ = (
+test_axis_manager_motion_limits_and_limits_hold_for_any_sequence = AxisManagerMachine.TestCase
+test_axis_manager_motion_limits_and_limits_hold_for_any_sequence.__doc__ = (
     "For any sequence of samples, targets, moves, interlock toggles, stops, losses and speed "
-    "scale changes, a tick never moves a current target more than v_max * speed_scale / f (the "
-    "live scale), nothing leaves its limits, and nothing moves while locked."
+    "scale changes, the commands never move faster, accelerate or jerk more than each axis "
+    "allows (braking at its stop deceleration), nothing leaves its limits, and nothing moves "
+    "while locked once the robot has braked to rest."
 )
 
 
