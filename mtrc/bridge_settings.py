@@ -71,8 +71,11 @@ class RosTopics(NamedBridgeSettings):
     """Hand targets are published here as ``sensor_msgs/JointState`` (positions [rad])."""
     arm_goal_topic: str = "/lwr/jointPositionGoal"
     """Arm targets go here as ``ros_fri_msgs/RMLPositionInputParameters`` (7 entries each)."""
-    arm_max_acceleration: Vector7 = ARM_DEFAULT_ACCELERATION
-    """``MaxAccelerationVector`` of every arm goal [rad/s^2], joints 0..6."""
+    arm_max_acceleration: Vector7 | None = None
+    """``MaxAccelerationVector`` of every arm goal [rad/s^2], joints 0..6; None: each arm axis's
+    stop deceleration, the most the AxisManager commands (a braking stop), so that the arm
+    node's Reflexxes can follow a stop without overshooting it. ``ARM_DEFAULT_ACCELERATION``
+    (ros_fri.launch) is the motion limit below it."""
     arm_max_velocity: Vector7 | None = None
     """``MaxVelocityVector`` [rad/s]; None: each arm axis's ``max_velocity``."""
 

@@ -194,7 +194,7 @@ def check_goals_arrive(
     bridge: RobotBackend, peer: Peer, measure: Callable[[], dict[str, float]]
 ) -> None:
     """A command to every joint reaches ``peer``: arm goals with 7 entries (positions, zero
-    velocities, the lab's accelerations, the arm's speed limits), hand goals with ``rh_``
+    velocities, the arm's stop decelerations, the arm's speed limits), hand goals with ``rh_``
     names; the robot then reports the commanded positions (``measure``: every joint's newest
     measured value)."""
     command = {name: 0.01 * i for i, name in enumerate(bridge.joints)}
@@ -207,7 +207,7 @@ def check_goals_arrive(
     arm = peer.received("arm")[-1]
     assert arm["position"] == [command[j] for j in ARM_JOINTS]
     assert arm["velocity"] == [0.0] * 7
-    assert arm["max_acceleration"] == [0.3, 0.3, 0.5, 0.5, 0.5, 0.5, 0.5]
+    assert arm["max_acceleration"] == [s.stop_deceleration for s in ARM_SPECS]
     assert arm["max_velocity"] == list(ARM_VELOCITY)
     hand = peer.received("hand")[-1]
     assert hand["name"] == [f"rh_{s.name}" for s in HAND_SPECS]

@@ -333,3 +333,35 @@ def test_the_fri_bridge_drives_the_arm_only() -> None:
     """Hand joints on FRI are a configuration error naming the fix."""
     with pytest.raises(ConfigError, match="another backend"):
         FriBridge(HAND_SPECS, FriBridgeSettings(), MonotonicClock())
+
+
+def test_the_arm_gets_commands_within_its_velocity_and_acceleration_limits(
+    port: int, bridge: FriBridge
+) -> None:
+    """An axis move at full speed and a braking stop through the AxisManager and the bridge:
+    every FRI cycle's command stays within the joint's speed and its stop deceleration (the
+    most the AxisManager commands), and the stop never turns the joint back."""
+    krc = FakeKrc(port, state=FriState.CMD)
+    try:
+        driver, axes = driver_for(bridge)
+        assert driver.run_until(lambda: axes.status == "ok")
+        axes.set_interlock(True)
+        joint = ARM_JOINTS.index("lwr_arm_5_joint")
+        axes.start_moving("lwr_arm_5_joint", 10.0)  # clipped to the joint's maximum speed
+        driver.run_until(lambda: False, timeout=1.0)
+        moving = len(krc.positions(FriState.CMD))
+        axes.stop()
+        assert driver.run_until(lambda: not axes.braking)
+        driver.run_until(lambda: False, timeout=0.3)
+        path = np.array(krc.positions(FriState.CMD))
+        v = np.diff(path, axis=0) / CYCLE
+        a = np.diff(v, axis=0) / CYCLE
+        spec = ARM_SPECS[joint]
+        assert np.abs(v[:, joint]).max() > 0.3  # it did move fast
+        assert np.all(np.abs(v) <= VMAX + F32 / CYCLE)
+        decel = np.array([s.stop_deceleration for s in ARM_SPECS])
+        assert np.all(np.abs(a) <= decel + 2 * F32 / CYCLE**2)
+        assert np.all(np.diff(path[moving - 1 :, joint]) >= -F32), "the stop turned back"
+        assert spec.stop_deceleration > spec.acceleration
+    finally:
+        krc.close()

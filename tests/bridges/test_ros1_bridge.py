@@ -13,11 +13,13 @@ import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from bridge_harness import (
     ARM_SPECS,
     HAND_SPECS,
     WAIT_S,
+    Driver,
     Peer,
     check_goals_arrive,
     check_silent_robot_is_lost_and_reinitialised,
@@ -27,6 +29,8 @@ from bridge_harness import (
 
 from mtrc.bridge_settings import Ros1BridgeSettings
 from mtrc.clock import MonotonicClock
+from mtrc.names import ARM_JOINTS
+from mtrc.robot.axes import AxisManager
 from mtrc.robot.bridges.common import BridgeConnectionError
 from mtrc.robot.bridges.ros1 import Ros1Bridge, master_knows
 from mtrc.robot.bridges.ros1_msgs import RML_MSG_FILE, import_ros
@@ -217,3 +221,47 @@ def test_an_unreachable_master_fails_connect_in_one_line(master: Master) -> None
     with pytest.raises(BridgeConnectionError, match=uri) as info:
         backend.connect()
     assert "\n" not in str(info.value)
+
+
+def test_the_arm_gets_goals_within_its_velocity_acceleration_and_jerk_limits(
+    peer: Peer, bridge: Ros1Bridge
+) -> None:
+    """An axis move at full speed and a braking stop through the AxisManager: the goals the
+    robot receives, tick by tick, stay within each arm joint's speed, stop deceleration and
+    jerk limits, the stop never turns the joint back, and every goal tells the arm node a
+    maximum acceleration the stop fits in."""
+    axes = AxisManager(SPECS, rate_hz=100.0)
+    driver = Driver(bridge, axes, MonotonicClock())
+    assert driver.run_until(lambda: axes.status == "ok")
+    axes.set_interlock(True)
+    axes.start_moving("lwr_arm_5_joint", -10.0)  # clipped to the joint's maximum speed
+    driver.run_until(lambda: False, timeout=1.0)
+    axes.stop()
+    assert driver.run_until(lambda: not axes.braking)
+    driver.run_until(lambda: False, timeout=0.3)
+    sent = [tuple(c[j] for j in ARM_JOINTS) for c in driver.sent if ARM_JOINTS[0] in c]
+    tick_of = {goal: k for k, goal in enumerate(sent)}
+    goals = peer.received("arm")
+    assert wait_for(lambda: len(peer.received("arm")) >= len(sent) * 0.8)
+    goals = peer.received("arm")
+    found = [tick_of[tuple(g["position"])] for g in goals if tuple(g["position"]) in tick_of]
+    assert len(found) >= len(sent) * 0.8 and found == sorted(found)
+    ticks = sorted(set(found))  # at rest every goal is the same (the last tick's)
+    positions = np.array([sent[k] for k in ticks])
+    dt = np.diff(ticks)[:, None] / 100.0
+    v = np.diff(positions, axis=0) / dt
+    joint = ARM_JOINTS.index("lwr_arm_5_joint")
+    assert np.abs(v[:, joint]).max() > 0.3  # it did move fast
+    assert np.all(np.abs(v) <= np.array([s.max_velocity for s in ARM_SPECS]) * (1 + 1e-9))
+    run = [i for i in range(len(ticks) - 3) if ticks[i + 3] - ticks[i] == 3]  # 4 in a row
+    assert len(run) > 50
+    for i in run:
+        a = np.diff(v[i : i + 3], axis=0) * 100.0
+        j = np.diff(a, axis=0) * 100.0
+        for k, spec in enumerate(ARM_SPECS):
+            assert np.abs(a[:, k]).max() <= spec.stop_deceleration + 1e-6
+            assert abs(j[0, k]) <= spec.jerk * (1 + 1e-6) + 1e-3
+    stop = np.argmax(np.abs(v[:, joint]))
+    assert np.all(np.diff(positions[stop:, joint]) <= 0.0), "the stop turned back"
+    decel = [s.stop_deceleration for s in ARM_SPECS]
+    assert all(g["max_acceleration"] == decel for g in goals)

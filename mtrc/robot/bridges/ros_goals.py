@@ -5,8 +5,11 @@ joint states back into positions (bridges.md 0).
   [rad], no velocities or efforts.
 - Arm joints go out as ``ros_fri_msgs/RMLPositionInputParameters`` on ``arm_goal_topic``: 7
   entries each, in joint order 0..6: target positions [rad], target velocities 0 [rad/s] (come
-  to rest at the target), ``arm_max_acceleration`` [rad/s^2] and ``arm_max_velocity`` (default:
-  the axes' ``max_velocity``) [rad/s]. The arm node clamps them again and runs Reflexxes.
+  to rest at the target), ``arm_max_acceleration`` (default: the axes' stop deceleration, the
+  most the AxisManager commands) [rad/s^2] and ``arm_max_velocity`` (default: the axes'
+  ``max_velocity``) [rad/s]. The arm node clamps them again and runs Reflexxes: a node whose
+  own limits are lower (TAMS ``ros_fri.launch``: 0.3-0.5 rad/s^2) follows a braking stop only
+  at those, and overshoots it.
 """
 
 from __future__ import annotations
@@ -60,7 +63,9 @@ class RosGoals:
         self._max_velocity = settings.arm_max_velocity or tuple(
             by_name[j].max_velocity for j in ARM_JOINTS if j in by_name
         )
-        self._max_acceleration = settings.arm_max_acceleration
+        self._max_acceleration = settings.arm_max_acceleration or tuple(
+            by_name[j].stop_deceleration for j in ARM_JOINTS if j in by_name
+        )
         self._arm: dict[str, float] = {}
 
     def hand_goal(self, commands: dict[str, float]) -> HandGoal | None:
