@@ -160,16 +160,23 @@ def test_send_clips_into_the_limits_and_refuses_unknown_joints(
 def test_the_axis_manager_is_lost_when_the_hand_falls_silent_and_starts_afresh(
     hand: FakeHand, bridge: CanBridge
 ) -> None:
-    """Through an AxisManager: 20 samples initialise it, targets move the hand at the rate
-    limit; when the hand stops talking, last_stamp stops advancing and the status reads 'lost';
-    when it talks again, the manager re-initialises from 20 fresh samples."""
+    """Through an AxisManager: 20 samples initialise it, targets move the hand within its
+    speed limit; when the hand stops talking, last_stamp stops advancing and the status reads
+    'lost'; when it talks again, the manager re-initialises from 20 fresh samples."""
     clock = MonotonicClock()
     axes = AxisManager(HAND_SPECS, rate_hz=100.0)
     driver = Driver(bridge, axes, clock)
     assert driver.run_until(lambda: axes.status == "ok")
     axes.set_interlock(True)
     axes.set_targets({"FFJ3": 0.5})
-    assert driver.run_until(lambda: abs(axes.snapshot().as_dict("measured")["FFJ3"] - 0.5) < 2e-4)
+
+    def arrived() -> bool:
+        snap = axes.snapshot()
+        return snap.current_target[snap.names.index("FFJ3")] == 0.5 and (
+            abs(snap.as_dict("measured")["FFJ3"] - 0.5) < 2e-4
+        )
+
+    assert driver.run_until(arrived)
     sent = [c["FFJ3"] for c in driver.sent]
     max_step = axes.max_speed("FFJ3") / axes.rate_hz
     assert all(abs(b - a) <= max_step + 1e-12 for a, b in itertools.pairwise(sent))

@@ -13,7 +13,8 @@ TAMS); the bridge answers each with exactly one command datagram (``fri_packets`
   (``state.robot`` = ``lost``), stops the AxisManager and re-initialises it from 20 fresh samples
   once the quality is back. ``problem`` and ``status`` say why.
 - **Interpolation** (``JointInterpolator``): each target from the AxisManager (every
-  ``target_period_s``, 10 ms at 100 Hz) is approached linearly over one target period, one step
+  ``target_period_s``, 10 ms at 100 Hz) is queued and the stream is played back at one target
+  per target period, linearly in between, one step
   per FRI cycle, each step at most ``max_velocity * velocity_scale * cycle``, each change of
   velocity at most the joint's stop deceleration (the most the AxisManager commands) times the
   cycle, never beyond the joint limits. A target older than ``target_timeout_s`` is dropped:
@@ -30,6 +31,7 @@ import logging
 import math
 import socket
 import threading
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final
@@ -62,25 +64,36 @@ _log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 
 _RECV_TIMEOUT_S: Final = 0.05
+
 _QUALITY = {"bad": FriQuality.BAD, "ok": FriQuality.OK, "perfect": FriQuality.PERFECT}
 
 
 class JointInterpolator:
-    """Joint positions from sparse targets to every FRI cycle, within the velocity,
+    """Joint positions from a stream of targets to every FRI cycle, within the velocity,
     acceleration and position limits.
 
-    Each target is approached linearly over one target period (the reference); the commanded
+    The targets (one per target period, the AxisManager's ticks) are queued and played back at
+    one per ``target_period``, linearly in between, whatever their arrival jitter: the
+    AxisManager's trajectory is reproduced about one target period late, with its own limits.
+    Playback starts once ``PREFILL`` targets are queued or the first has waited a target period
+    (so it runs about one target period behind the stream and a late target does not stop it),
+    and again so after the queue ran empty (meanwhile the reference brakes along its motion at
+    ``max_acceleration``, so it never passes where the stream stops); a queue that
+    grows beyond ``MAX_QUEUE`` (the two clocks drift) drops its oldest targets. The commanded
     position follows that reference like the simulated robot's joints do
-    (``mtrc.robot.tracking.follow``): exactly while the reference respects ``max_velocity``
-    and ``max_acceleration`` (the AxisManager's commands do), else as fast as those allow,
-    without overshooting a reference that stands still.
+    (``mtrc.robot.tracking.follow``): exactly while the reference respects ``max_velocity`` and
+    ``max_acceleration``, else as fast as those allow, without overshooting a reference that
+    stands still.
 
     Args:
         lower, upper: joint limits [rad].
         max_velocity: per joint [rad/s].
-        target_period: a new target is reached linearly over this time [s].
+        target_period: the time between two targets [s].
         max_acceleration: per joint [rad/s^2]; None: unbounded (velocity limit only).
     """
+
+    MAX_QUEUE: Final = 4
+    PREFILL: Final = 2
 
     def __init__(
         self,
@@ -93,17 +106,21 @@ class JointInterpolator:
         self.lower, self.upper = lower.astype(np.float64), upper.astype(np.float64)
         self._vmax = max_velocity.astype(np.float64)
         self._amax = (
-            np.full(len(lower), np.inf)
+            np.full(len(lower), 1e12)  # unbounded: any change within one step
             if max_acceleration is None
             else max_acceleration.astype(np.float64)
         )
         self._period = float(target_period)
         self.position: FloatArray = np.zeros(len(lower))
         self.velocity: FloatArray = np.zeros(len(lower))
+        self._queue: deque[FloatArray] = deque()
         self._from = self.position.copy()
         self._to = self.position.copy()
         self._reference = self.position.copy()
-        self._t = 0.0
+        self._reference_velocity = np.zeros(len(lower))
+        self._phase = self._period
+        self._starved = True
+        self._waited = 0.0  # [s] a starved queue's first target has waited
 
     def start(self, position: FloatArray) -> None:
         """Begin at ``position`` [rad] (the robot's commanded position), at rest, and hold."""
@@ -113,20 +130,21 @@ class JointInterpolator:
         self.hold()
 
     def hold(self) -> None:
-        """Come to rest as soon as the acceleration limit allows, and stay there."""
-        brake = np.where(
-            np.isfinite(self._amax), self.velocity * np.abs(self.velocity) / (2 * self._amax), 0.0
-        )
-        self._from = self.position + brake
+        """Drop the queued targets; come to rest as soon as the acceleration limit allows."""
+        self._queue.clear()
+        brake = self.velocity * np.abs(self.velocity) / (2 * self._amax)
+        self._from = np.clip(self.position + brake, self.lower, self.upper)
         self._to = self._from.copy()
         self._reference = self._from.copy()
-        self._t = self._period
+        self._reference_velocity = np.zeros(len(self.position))
+        self._phase = self._period
+        self._starved = True
 
     def retarget(self, target: FloatArray) -> None:
-        """Head for ``target`` [rad] (clipped into the limits) over one target period."""
-        self._from = self._reference.copy()
-        self._to = np.clip(target, self.lower, self.upper)
-        self._t = 0.0
+        """Queue ``target`` [rad] (clipped into the limits), the next of the stream."""
+        self._queue.append(np.clip(target, self.lower, self.upper))
+        while len(self._queue) > self.MAX_QUEUE:
+            self._queue.popleft()
 
     def step(self, dt: float) -> FloatArray:
         """Advance one cycle of ``dt`` [s]; return the position to command [rad].
@@ -135,14 +153,31 @@ class JointInterpolator:
         than ``max_acceleration * dt``; inside the limits it stays inside, and a joint that
         started outside only moves towards them.
         """
-        self._t = min(self._t + dt, self._period)
-        alpha = self._t / self._period
-        reference = np.clip(self._from + (self._to - self._from) * alpha, self.lower, self.upper)
-        reference_velocity = (reference - self._reference) / dt
+        self._phase += dt
+        self._waited = self._waited + dt if self._starved and self._queue else 0.0
+        if self._starved and (
+            len(self._queue) >= self.PREFILL or self._waited > self._period + dt / 2
+        ):
+            self._starved = False
+        while self._phase >= self._period and self._queue and not self._starved:
+            self._from, self._to = self._to, self._queue.popleft()
+            self._phase -= self._period
+        if self._phase >= self._period:
+            self._phase = self._period
+            self._starved = self._starved or not self._queue
+        if self._starved:  # no target due: the reference brakes along its motion
+            speed = np.maximum(np.abs(self._reference_velocity) - self._amax * dt, 0.0)
+            reference = self._reference + np.sign(self._reference_velocity) * speed * dt
+            reference = np.clip(reference, self.lower, self.upper)
+            self._from = self._to = reference
+        else:
+            alpha = self._phase / self._period
+            reference = self._from + (self._to - self._from) * alpha
+        self._reference_velocity = (reference - self._reference) / dt
+        reference_velocity = self._reference_velocity
         self._reference = reference
-        amax = np.minimum(self._amax, 1e12)  # unbounded: any change within one step
         position, velocity = follow(
-            self.position, self.velocity, reference, reference_velocity, self._vmax, amax, dt
+            self.position, self.velocity, reference, reference_velocity, self._vmax, self._amax, dt
         )
         inside = (self.position >= self.lower) & (self.position <= self.upper)
         clipped = np.clip(position, self.lower, self.upper)
@@ -218,12 +253,14 @@ class FriBridge(BridgeBase):
         self._target_stamp = -math.inf
         self._target_seq = 0
         self._used_seq = 0
+        self._stream: list[FloatArray] = []  # targets not yet passed to the interpolator
         self._sock: socket.socket | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._seq = 0
         self._last_packet = -math.inf
         self._active = False  # interpolating (command mode, good quality)
+        self._held = False  # holding after a stale target
         self.status: FriStatus | None = None
         """The interface's state at the last measurement; None before the first."""
         self.exchanges = 0
@@ -258,6 +295,8 @@ class FriBridge(BridgeBase):
                     self._target[i] = commands[joint]
             self._target_stamp = self._clock.now()
             self._target_seq += 1
+            self._stream.append(self._target.copy())
+            del self._stream[: -JointInterpolator.MAX_QUEUE]
 
     # ---- the UDP exchange ------------------------------------------------------------------
 
@@ -346,12 +385,16 @@ class FriBridge(BridgeBase):
             self._interp.start(mirror)
             self._active = True
         with self._lock:
-            target, stamp, seq = self._target, self._target_stamp, self._target_seq
+            target, stamp = self._target, self._target_stamp
+            stream, self._stream = self._stream, []
         if target is None or now - stamp > self._cfg.target_timeout_s:
-            self._interp.hold()
-        elif seq != self._used_seq:
-            self._interp.retarget(target)
-            self._used_seq = seq
+            if not self._held:
+                self._interp.hold()
+                self._held = True
+        else:
+            self._held = False
+            for each in stream:
+                self._interp.retarget(each)
         return self._interp.step(cycle)
 
     def _new_session(self) -> None:
