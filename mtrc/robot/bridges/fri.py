@@ -153,6 +153,7 @@ class JointInterpolator:
         than ``max_acceleration * dt``; inside the limits it stays inside, and a joint that
         started outside only moves towards them.
         """
+        past_end = self._phase >= self._period  # the last target reached before this step
         self._phase += dt
         self._waited = self._waited + dt if self._starved and self._queue else 0.0
         if self._starved and (
@@ -165,7 +166,7 @@ class JointInterpolator:
         if self._phase >= self._period:
             self._phase = self._period
             self._starved = self._starved or not self._queue
-        if self._starved:  # no target due: the reference brakes along its motion
+        if self._starved and past_end:  # no target due: the reference brakes along its motion
             speed = np.maximum(np.abs(self._reference_velocity) - self._amax * dt, 0.0)
             reference = self._reference + np.sign(self._reference_velocity) * speed * dt
             reference = np.clip(reference, self.lower, self.upper)
