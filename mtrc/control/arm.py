@@ -42,11 +42,11 @@ one before (below), after which the goal is given up until a new one comes.
 
 Legs (an extension of the seed, which asked for the goal itself and so never moved towards a
 goal more than 15 degrees away): the arm approaches a goal in legs of at most ``MAX_LEG_M``
-(3 cm) and ``MAX_LEG_YAW`` (5 deg) from the palm pose of the current targets, each checked like
+(2 cm) and ``MAX_LEG_YAW`` (5 deg) from the palm pose of the current targets, each checked like
 any answer. A leg (the first one too) is asked for only once the measured arm is within
-``ARRIVED_RAD`` (5 deg) of its targets on every arm joint (``poll``), so that the answer, a few
-degrees from the targets, stays within 15 degrees of the measured arm. The home goal is one leg,
-asked for at once.
+``ARRIVED_RAD`` (0.5 deg) of its targets on every arm joint (``poll``), so that the answer stays
+within 15 degrees of the measured arm and each leg starts nearly at rest (straight palm paths).
+The home goal is one leg, asked for at once.
 
 Goal ids: every new goal gets the next id; an answer to an older goal is still judged and
 applied if it passes (with goals replacing each other faster than the solver answers, waiting
@@ -88,12 +88,15 @@ REJECTED_CHECK: Final = 11
 """``ik.error_code`` of an approximate answer that missed a check of the control (fingertips:
 position error, palm tilt or palm outside the safe box)."""
 
-MAX_LEG_M: Final = 0.03
+MAX_LEG_M: Final = 0.02
 """Longest palm move of one leg [m]."""
 MAX_LEG_YAW: Final = math.radians(5.0)
 """Largest yaw change of one leg [rad]."""
-ARRIVED_RAD: Final = math.radians(5.0)
-"""A leg is asked for once every arm joint is this close to its target [rad]."""
+ARRIVED_RAD: Final = math.radians(0.5)
+"""A leg is asked for once every arm joint is this close to its target [rad]: nearly at rest,
+so the motion generator starts each leg from (almost) rest and moves the joints on a straight
+line in joint space (phase synchronised): the palm stays within millimetres of its straight
+path (a leg taken over while moving fast bends it by centimetres)."""
 NO_PROGRESS_RAD: Final = 1e-6
 """A leg whose answer moves no joint further than this from its targets ends the goal [rad]."""
 ARM_TOLERANCE: Final = Tolerance(position=1e-4, orientation=1e-3)

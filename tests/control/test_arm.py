@@ -240,21 +240,21 @@ def test_answers_after_cancel_are_discarded_and_older_goals_are_not_retried(
 
 
 def test_legs_wait_for_the_arm_to_arrive(model: RobotModel, solver: IKSolver) -> None:
-    """A far goal is approached in legs of at most 3 cm; the next leg is asked for only when
-    the measured arm has come within 8 degrees of the last accepted answer."""
+    """A far goal is approached in legs of at most 2 cm; the next leg is asked for only when
+    the measured arm has come within half a degree of the last accepted answer."""
     arm = _arm(model)
     q = model.home()
     job = arm.move_to(PalmTarget(0.2, -1.0, 1.1), _state(q))
     assert job is not None
     leg = np.array(job.request.pose_goals[0].position)
-    assert np.linalg.norm(leg - np.array(HOME_PALM_POSITION)) == pytest.approx(0.03, abs=1e-9)
+    assert np.linalg.norm(leg - np.array(HOME_PALM_POSITION)) == pytest.approx(0.02, abs=1e-9)
     decision = arm.judge(IKAnswer(job, solver.solve(job.request, job.retry, job.limits)), _state(q))
     assert decision.targets is not None
     targets = q.copy()
     for name, value in decision.targets.items():
         targets[model.index(name)] = value
     lagging = targets.copy()
-    lagging[0] -= math.radians(10.0)  # the arm is still 10 degrees away on A1
+    lagging[0] -= math.radians(1.0)  # the arm is still 1 degree away on A1
     assert arm.poll(RobotState(lagging, targets, True)) is None
     assert arm.poll(RobotState(targets, targets, True)) is not None
 
