@@ -594,7 +594,11 @@ class AxisManager:
         gen.acceleration[rest] = 0.0
         where = idx[rest]
         self._aim[where] = AIM_POSITION
-        self._target[where] = np.clip(gen.position[rest], self._lower[where], self._upper[where])
+        # the rest position was predicted at the stop (the target); where the brake ended
+        # within float rounding of it, it stays exactly the target
+        ended = np.clip(gen.position[rest], self._lower[where], self._upper[where])
+        predicted = self._target[where]
+        self._target[where] = np.where(np.abs(ended - predicted) <= REST_EPS, predicted, ended)
         gen.position[rest] = self._target[where]
         self._braking[where] = False
 

@@ -222,7 +222,7 @@ def arm_gesture() -> Session:
     tri = {1: (900.0, 900.0), 2: (1100.0, 600.0), 3: (1250.0, 850.0)}
     s.down(tri).wait(1400)
     s.move(lambda u: shifted(tri, 250 * u, -150 * u), 900, rate_hz=90)
-    s.wait(2400).up([1, 2, 3]).wait(100).interlock(False).wait(50)
+    s.wait(16000).up([1, 2, 3]).wait(100).interlock(False).wait(50)
     return s
 
 
@@ -269,8 +269,8 @@ def fingertips_lift_return() -> Session:
 
 
 def interlock_release() -> Session:
-    """The interlock is released in the middle of a pinch: the robot stops where it is
-    (targets := measured) and stays there while the fingers go on; engaging again resumes
+    """The interlock is released in the middle of a pinch: the hand brakes to rest (targets :=
+    where it comes to rest) and stays there while the fingers go on; engaging again resumes
     nothing until the gesture moves."""
     s = Session(ANDROID)
     s.wait(20).send("mode", mode="synergy_absolute").wait(20).send("synergy", name="g3")
@@ -304,8 +304,8 @@ def heartbeat_loss() -> Session:
 
 
 def stop_axes() -> Session:
-    """Axis screen: constant-speed moves of a finger joint and an arm joint, ``stop`` (targets
-    := measured), a zero velocity, and a move refused while the interlock is released."""
+    """Axis screen: constant-speed moves of a finger joint and an arm joint, ``stop`` (a braking
+    stop), a zero velocity, and a move refused while the interlock is released."""
     s = Session(IPAD)
     s.wait(20).send("mode", mode="axes").wait(30)
     s.send("axis", joint="FFJ3", velocity=0.8).wait(100)  # refused: interlock released
@@ -330,7 +330,7 @@ def all_zero() -> Session:
         {"type": "all_zero", "t": round(s.t, 3)},
         "all_zero.confirm: is required but missing",
     ).wait(200)
-    s.send("all_zero", confirm=True).wait(1500)
+    s.send("all_zero", confirm=True).wait(6000)
     s.interlock(False).wait(50)
     return s
 
@@ -341,8 +341,8 @@ def arm_teleop() -> Session:
     s = Session(ANDROID)
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
     for step in ([0.01, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0, 0, -0.01], [0, 0, -0.01]):
-        s.send("arm", step=step).wait(250)
-    s.send("arm", home=True).wait(600)
+        s.send("arm", step=step).wait(1500)
+    s.send("arm", home=True).wait(4000)
     s.interlock(False).wait(50).send("arm", step=[0, 0.01, 0]).wait(100)
     return s
 
@@ -361,18 +361,21 @@ def plane_fingertips() -> Session:
 
 
 def speed_scale() -> Session:
-    """The live speed scale under a ceiling of 0.8 (``speed_scale.toml``): an arm joint's
-    constant-speed move slows to a quarter when the scale goes from 0.8 to 0.2 mid-move; 0.9,
-    above the ceiling, is refused and changes nothing; back at 0.8, All Zero's move slows down
-    the same way when the scale is lowered again (with the interlock released, too)."""
+    """The live speed scale under a ceiling of 0.8 (``speed_scale.toml``): a finger joint's
+    constant-speed move at 0.8 of its maximum brakes to rest when the scale drops to 0.2, below
+    its speed (PROTOCOL.md "Stopping"); 0.9, above the ceiling, is refused and changes nothing;
+    the next move goes at 0.2 of the maximum; back at 0.8, All Zero's arm move first speeds up
+    beyond 0.2 and then brakes to rest when the scale is lowered again; with the interlock
+    released a new scale moves nothing."""
     s = Session(ANDROID, config="speed_scale.toml")
     s.wait(20).send("mode", mode="axes").wait(30).interlock(True).wait(50)
-    s.send("axis", joint="lwr_arm_0_joint", velocity=-10.0).wait(400)  # -v_max * 0.8
-    s.send("speed_scale", value=0.2).wait(400)
+    s.send("axis", joint="FFJ3", velocity=10.0).wait(400)  # v_max * 0.8
+    s.send("speed_scale", value=0.2).wait(400)  # below the joint's speed: a stop
     s.send("speed_scale", value=0.9).wait(200)  # refused: above the ceiling
-    s.send("axis", joint="lwr_arm_0_joint", velocity=0.0).wait(100)
-    s.send("speed_scale", value=0.8).wait(50).send("all_zero", confirm=True).wait(300)
-    s.send("speed_scale", value=0.2).wait(400)
+    s.send("axis", joint="FFJ3", velocity=-10.0).wait(500)  # -v_max * 0.2
+    s.send("axis", joint="FFJ3", velocity=0.0).wait(200)
+    s.send("speed_scale", value=0.8).wait(50).send("all_zero", confirm=True).wait(3000)
+    s.send("speed_scale", value=0.2).wait(1500)  # below the arm's speed by now: a stop
     s.interlock(False).wait(50).send("speed_scale", value=0.1).wait(50)
     return s
 

@@ -247,15 +247,16 @@ def test_fingertips_lift_and_return(outputs: dict[str, list[Record]]) -> None:
 
 
 def test_interlock_release_mid_gesture_stops_the_robot(outputs: dict[str, list[Record]]) -> None:
-    """Releasing the interlock mid-gesture: targets and current targets become the measured
-    values at once and stay there while the fingers go on; the interlock reads false; engaging
-    again resumes nothing until the gesture moves."""
+    """Releasing the interlock mid-gesture: the hand brakes to rest (the targets become the
+    rest positions at once, the current targets run on to them, never back) and stays there
+    while the fingers go on; the interlock reads false; engaging again resumes nothing until
+    the gesture moves."""
     records = outputs["interlock_release"]
     releases = [r for r in _by_type(records, "interlock") if not r["interlock"]]
     release = releases[0]
-    _assert_held(release)
     at = records.index(release)
     engage = next(r for r in records[at:] if r["type"] == "interlock" and r["interlock"])
+    _assert_brakes_to_rest(records[at - 1 : records.index(engage)])
     frozen = records[at : records.index(engage) + 1]
     assert all(not r["interlock"] for r in frozen[:-1])
     assert all(r["targets"] == release["targets"] for r in frozen)
@@ -266,7 +267,8 @@ def test_interlock_release_mid_gesture_stops_the_robot(outputs: dict[str, list[R
 
 def test_heartbeat_loss_stops_the_robot_after_250_ms(outputs: dict[str, list[Record]]) -> None:
     """When the page's heartbeats stop, the robot stops 250 ms after the last one: every
-    record from then on has the interlock false and targets frozen at the measured values."""
+    record from then on has the interlock false and targets frozen where the robot comes to
+    rest, which it reaches without turning back."""
     name = "heartbeat_loss"
     records = outputs[name]
     lines = [line for line in _lines(name) if line["type"] != "log"]
@@ -277,12 +279,13 @@ def test_heartbeat_loss_stops_the_robot_after_250_ms(outputs: dict[str, list[Rec
     assert after and all(r["interlock"] is False for r in after)
     assert all(r["targets"] == after[0]["targets"] for r in after)
     assert after[0]["targets"] != before[-1]["targets"]  # the stop overwrote the gesture's
+    _assert_brakes_to_rest([before[-1], *after])
 
 
 def test_axis_moves_and_stop(outputs: dict[str, list[Record]]) -> None:
     """Axis screen: a move while the interlock is released is refused (nothing changes); a
-    constant-speed move advances its target; ``stop`` copies the measured values into the
-    targets; a zero velocity ends a move where it is."""
+    constant-speed move advances its target; ``stop`` brakes every joint to rest; a zero
+    velocity ends a move where it comes to rest."""
     records = outputs["stop_axes"]
     axes = _by_type(records, "axis")
     refused = axes[0]
@@ -290,7 +293,8 @@ def test_axis_moves_and_stop(outputs: dict[str, list[Record]]) -> None:
     assert refused["targets"] == records[records.index(refused) - 1]["targets"]
     ffj3 = [r["targets"]["FFJ3"] for r in records[records.index(axes[1]) : records.index(axes[2])]]
     assert ffj3[-1] > ffj3[0] + 0.1
-    _assert_held(_by_type(records, "stop")[0])
+    stop = records.index(_by_type(records, "stop")[0])
+    _assert_brakes_to_rest(records[stop - 1 : records.index(axes[3])])
     end_move = axes[-1]
     later = [r for r in records[records.index(end_move) :] if r["interlock"]]
     assert len(later) > 3
@@ -326,11 +330,19 @@ def _limits() -> list[tuple[str, float, float]]:
     ]
 
 
-def _assert_held(record: Record) -> None:
-    """Targets and current targets are the measured values (clipped into the limits)."""
-    for name, lower, upper in _limits():
-        held = min(max(record["measured"][name], lower), upper)
-        assert record["targets"][name] == record["current_targets"][name] == held
+def _assert_brakes_to_rest(records: list[Record]) -> None:
+    """A braking stop between the first two of ``records`` (PROTOCOL.md "Stopping"): from the
+    second on, the targets stay where they are (the rest positions); every current target runs
+    on monotonically in the direction it moves (never back) to its target, and the last record
+    is at rest (current targets == targets)."""
+    before, stopped = records[0], records[1:]
+    rest = stopped[0]["targets"]
+    assert all(r["targets"] == rest for r in stopped)
+    for name in rest:
+        path = [before["current_targets"][name]] + [r["current_targets"][name] for r in stopped]
+        direction = math.copysign(1.0, rest[name] - path[0])
+        assert all(direction * (b - a) >= -1e-12 for a, b in itertools.pairwise(path)), name
+    assert stopped[-1]["current_targets"] == rest
 
 
 def test_arm_teleop_steps_and_home(model: RobotModel, outputs: dict[str, list[Record]]) -> None:
@@ -385,30 +397,30 @@ def _speed(records: list[Record], joint: str, start_ms: float, end_ms: float) ->
 def test_speed_scale_slows_the_robot_and_keeps_under_its_ceiling(
     model: RobotModel, outputs: dict[str, list[Record]]
 ) -> None:
-    """Live speed scale under the ceiling 0.8 of ``speed_scale.toml``: lowered to 0.2 mid-move,
-    the arm joint's constant-speed move goes on at a quarter of its speed; 0.9, above the
-    ceiling, is refused (the joint stays slow); back at 0.8, All Zero's move is as fast as
-    allowed, and slows to a quarter again when the scale is lowered; with the interlock
-    released a new scale moves nothing."""
+    """Live speed scale under the ceiling 0.8 of ``speed_scale.toml``: a finger's
+    constant-speed move goes at 0.8 of its maximum; lowered to 0.2, below that speed, the robot
+    brakes to rest; 0.9, above the ceiling, is refused (nothing changes); the next move goes at
+    0.2 of the maximum; back at 0.8, All Zero's arm move gets faster than 0.2 allows and brakes
+    to rest when the scale is lowered again; with the interlock released a new scale moves
+    nothing."""
     records = outputs["speed_scale"]
-    joint = "lwr_arm_0_joint"
-    v_max = float(model.max_velocity[model.joint_names.index(joint)])
-    axis_start, axis_end = _by_type(records, "axis")
+    finger, arm = "FFJ3", "lwr_arm_0_joint"
+    v_max = {j: float(model.max_velocity[model.joint_names.index(j)]) for j in (finger, arm)}
+    fast_move, slow_move, end_move = _by_type(records, "axis")
     lowered, refused, _restored, lowered_again, unlocked = _by_type(records, "speed_scale")
-    fast = _speed(records, joint, axis_start["t"] + 50, lowered["t"])
-    slow = _speed(records, joint, lowered["t"] + 50, refused["t"])
-    still_slow = _speed(records, joint, refused["t"] + 50, axis_end["t"])
-    assert fast == pytest.approx(0.8 * v_max, rel=0.05)
-    assert slow == pytest.approx(0.2 * v_max, rel=0.1)
-    assert still_slow == pytest.approx(0.2 * v_max, rel=0.15)
+    fast = _speed(records, finger, fast_move["t"] + 250, lowered["t"])
+    assert fast == pytest.approx(0.8 * v_max[finger], rel=0.02)
+    at = records.index(lowered)
+    _assert_brakes_to_rest(records[at - 1 : records.index(refused)])
+    assert refused["targets"] == records[records.index(refused) - 1]["targets"]
+    slow = _speed(records, finger, slow_move["t"] + 150, end_move["t"])
+    assert slow == pytest.approx(0.2 * v_max[finger], rel=0.02)
     zero = _by_type(records, "all_zero")[0]
-    assert zero["targets"][joint] == 0.0
-    assert _speed(records, joint, zero["t"] + 50, lowered_again["t"]) == pytest.approx(
-        0.8 * v_max, rel=0.05
-    )
-    assert _speed(
-        records, joint, lowered_again["t"] + 50, lowered_again["t"] + 300
-    ) == pytest.approx(0.2 * v_max, rel=0.15)
+    assert zero["targets"][arm] == 0.0
+    assert _speed(records, arm, lowered_again["t"] - 100, lowered_again["t"]) > 0.2 * v_max[arm]
+    at = records.index(lowered_again)
+    _assert_brakes_to_rest(records[at - 1 : records.index(unlocked) - 1])
+    assert lowered_again["targets"][arm] != 0.0  # stopped on the way
     assert unlocked["interlock"] is False
     assert unlocked["targets"] == records[records.index(unlocked) - 1]["targets"]
 
