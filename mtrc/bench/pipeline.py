@@ -7,6 +7,9 @@ Three results (PROTOCOL.md "Benchmark output", solver ``mtrc``):
   process.
 - ``load_240hz_20obs``: one controller at 240 pointer frames per second and 20 observers over
   real websockets against ``create_app(settings)`` on uvicorn (``pipeline_load``).
+- ``motion_generator_31``, ``motion_braking``, ``motion_palm_far``: the AxisManager's
+  trajectory generator per tick, braking stops at full speed per arm joint, and a far palm
+  goal's speed, tilt and straightness (``pipeline_motion``, virtual clock).
 
 The first two run in this process on ``MonotonicClock`` the way ``mtrc serve`` runs the Runtime
 (``_Pipeline``): one asyncio loop with the server's drive task (``mtrc.server.drive``: it calls
@@ -548,7 +551,7 @@ def benchmark(
 
     A part that fails is reported as a result with an ``error``; the others still run.
     """
-    from mtrc.bench import pipeline_load
+    from mtrc.bench import pipeline_load, pipeline_motion
     from mtrc.config import load_settings
 
     settings = settings if settings is not None else load_settings()
@@ -564,6 +567,18 @@ def benchmark(
             report.error_result(name, SOLVER, message)
             for name in ("pipeline_synergy", "pipeline_arm")
         )
+    try:
+        motion = pipeline_motion.run(settings, quick)
+    except Exception as error:  # one part failing must not hide the others
+        message = f"{type(error).__name__}: {error}"
+        progress(f"motion: error: {message}")
+        motion = [
+            report.error_result(name, SOLVER, message)
+            for name in ("motion_generator_31", "motion_braking", "motion_palm_far")
+        ]
+    for record in motion:
+        progress(pipeline_motion.line(record))
+    results.extend(motion)
     if load:
         try:
             record = pipeline_load.run(settings, seconds, progress)
@@ -599,6 +614,14 @@ def main(quick: bool = False, json_out: Path | None = None, seconds: float | Non
     print(report.table(results))
     print()
     print(figures_table(results))
+    from mtrc.bench import pipeline_motion
+
+    for r in results:
+        if "error" not in r and r["bench"].startswith("motion_"):
+            print()
+            print(pipeline_motion.line(r))
+            if r["bench"] == "motion_braking":
+                print(pipeline_motion.braking_table(r))
     print(f"\n{machine['cpu']}, {machine['cores']} cores; {machine['duration_s']} s")
     if json_out is not None:
         report.write_json(json_out, machine, results)

@@ -327,6 +327,12 @@ class AxisManager:
             g: tuple(i for i, s in enumerate(self._specs) if s.group == g) for g in GROUPS
         }
         self._group_index = {g: np.array(idx, dtype=np.int64) for g, idx in self._groups.items()}
+        self._group_slice = {  # a group's axes are usually contiguous: views, no copies
+            g: slice(idx[0], idx[-1] + 1)
+            if idx and list(idx) == list(range(idx[0], idx[-1] + 1))
+            else self._group_index[g]
+            for g, idx in self._groups.items()
+        }
         self._generators = {
             g: GroupGenerator(self._accel[list(idx)], self._jerk[list(idx)], self._dt)
             for g, idx in self._groups.items()
@@ -539,19 +545,24 @@ class AxisManager:
     def _advance(self, group: Group) -> bool:
         """One period of one group's generator; whether its current targets moved."""
         idx = self._group_index[group]
+        at = self._group_slice[group]
         gen = self._generators[group]
-        self._guard_limits(idx, gen)
-        aims, target = self._aim[idx], self._target[idx]
-        if not aims.any() and gen.at_rest(target):
+        aims = self._aim[at]
+        steady = not aims.any()  # every axis heads for a position target
+        if not steady:
+            self._guard_limits(idx, gen)
+        target = self._target[at]
+        if steady and gen.at_rest(target):
             return False
-        before = gen.position.copy()
-        vmax = np.minimum(self._max_speed[idx], self._speed_cap[idx])
-        gen.step(aims, target, self._velocity[idx], vmax, self._decel[idx])
-        self._finish_stops(idx, gen, before)
-        moving = self._aim[idx] == AIM_VELOCITY
-        if moving.any():
-            self._target[idx[moving]] = gen.position[moving]
-        self._current[idx] = np.clip(gen.position, self._lower[idx], self._upper[idx])
+        before = gen.position
+        vmax = np.minimum(self._max_speed[at], self._speed_cap[at])
+        gen.step(aims, target, self._velocity[at], vmax, self._decel[at])
+        if not steady:
+            self._finish_stops(idx, gen, before)
+            moving = self._aim[idx] == AIM_VELOCITY
+            if moving.any():
+                self._target[idx[moving]] = gen.position[moving]
+        self._current[at] = np.clip(gen.position, self._lower[at], self._upper[at])
         return not np.array_equal(before, gen.position)
 
     def _guard_limits(self, idx: IntArray, gen: GroupGenerator) -> None:

@@ -89,6 +89,8 @@ class GroupGenerator:
         self._out = OutputParameter(n)
         self._in.max_jerk = self._jmax.tolist()
         self._in.target_acceleration = [0.0] * n
+        self._zeros = [0.0] * n
+        self._amax_list = self._amax.tolist()
         self._aims: tuple[int, ...] = ()
         self._planner = Ruckig(n)  # offline: where a brake now would end
         self._plan_in = InputParameter(n)
@@ -155,21 +157,27 @@ class GroupGenerator:
         group brakes every joint to standstill instead and ``failures`` counts it.
         """
         inp = self._in
-        aim_list = tuple(int(a) for a in aims)
+        aim_list = tuple(aims.tolist())
         if aim_list != self._aims:
             self._aims = aim_list
             inp.per_dof_control_interface = [_INTERFACE[a] for a in aim_list]
             inp.per_dof_synchronization = [_SYNC[a] for a in aim_list]
-        stopping = aims == AIM_STOP
         inp.current_position = self.position.tolist()
         inp.current_velocity = self.velocity.tolist()
         inp.current_acceleration = self.acceleration.tolist()
-        inp.target_position = np.where(aims == AIM_POSITION, target, self.position).tolist()
-        inp.target_velocity = np.where(aims == AIM_VELOCITY, velocity, 0.0).tolist()
         inp.max_velocity = max_velocity.tolist()
-        inp.max_acceleration = np.where(
-            stopping, np.maximum(decel, self._amax), self._amax
-        ).tolist()
+        all_position = not any(aim_list)  # AIM_POSITION == 0: the common case, cheaply
+        if all_position:
+            inp.target_position = target.tolist()
+            inp.target_velocity = self._zeros
+            inp.max_acceleration = self._amax_list
+        else:
+            stopping = aims == AIM_STOP
+            inp.target_position = np.where(aims == AIM_POSITION, target, self.position).tolist()
+            inp.target_velocity = np.where(aims == AIM_VELOCITY, velocity, 0.0).tolist()
+            inp.max_acceleration = np.where(
+                stopping, np.maximum(decel, self._amax), self._amax
+            ).tolist()
         result = self._ruckig.update(inp, self._out)
         if result not in (Result.Working, Result.Finished):
             self.failures += 1
@@ -177,6 +185,8 @@ class GroupGenerator:
             self._brake(decel)
             return
         self._take(self._out)
+        if all_position and result != Result.Finished:
+            return  # synchronised: every joint arrives in the cycle the trajectory finishes
         arrived = (
             (aims == AIM_POSITION)
             & (np.abs(self.position - target) <= REST_EPS)
