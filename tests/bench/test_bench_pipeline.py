@@ -21,6 +21,7 @@ from mtrc.touch.protocol import Pointers, parse_client_message
 
 SECONDS = 2
 BENCHES = ["pipeline_synergy", "pipeline_arm", "load_240hz_20obs"]
+MOTION = ["motion_generator_31", "motion_braking", "motion_palm_far"]
 
 
 class Run:
@@ -42,14 +43,18 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
 
 def test_writes_protocol_json_with_the_three_results(run: Run) -> None:
     """The run exits 0, prints a table and progress lines, and writes {machine, results} with
-    the pipeline's three results, each in PROTOCOL.md's result shape."""
+    the pipeline's three results and the three motion results, each in PROTOCOL.md's result
+    shape."""
     assert run.code == 0
-    assert all(name in run.out for name in BENCHES)  # the table on stdout
+    assert all(name in run.out for name in BENCHES + MOTION)  # the tables on stdout
     assert all(f"{name}: n=" in run.err for name in BENCHES)  # a progress line per result
+    assert all(f"{name}: " in run.err for name in MOTION)
     machine = run.document["machine"]
     assert machine["cpu"] and machine["cores"] >= 1 and machine["stream_s"] == SECONDS
-    assert [r["bench"] for r in run.document["results"]] == BENCHES
+    assert [r["bench"] for r in run.document["results"]] == BENCHES[:2] + MOTION + BENCHES[2:]
     for r in run.document["results"]:
+        assert set(r["time_ms"]) == {"mean", "p50", "p99", "max"}
+    for r in (run.results[name] for name in BENCHES):
         assert "error" not in r, r
         assert r["solver"] == "mtrc"
         assert isinstance(r["n"], int) and r["success_rate"] == 1.0
@@ -72,7 +77,7 @@ def test_every_message_sent_was_processed(run: Run) -> None:
 
 def test_percentiles_are_ordered(run: Run) -> None:
     """Every reported spread has p50 <= p99 <= max, and times are not negative."""
-    for r in run.document["results"]:
+    for r in (run.results[name] for name in BENCHES):
         spreads = [r["time_ms"], r["loop_lag_ms"], r["update_ms"]]
         spreads += [
             r[key] for key in ("cpu_ms", "handle_ms", "server_ms", "goal_to_command_ms") if key in r
@@ -122,3 +127,19 @@ def test_stream_frames_are_valid_wire_messages() -> None:
         center = ((thumb[0] + finger[0]) / 2, (thumb[1] + finger[1]) / 2)
         v = (center[0] - thumb[0], center[1] - thumb[1])
         assert orientation(v) == pytest.approx(0.9 * math.sin(2 * math.pi * 0.45 * s))
+
+
+def test_the_motion_figures_are_what_an_operator_would_see(run: Run) -> None:
+    """The generator ran every tick for the 31 joints; every arm joint at full speed brakes to
+    rest within 2 s, forwards; the far palm goal is reached, straight and level."""
+    cost = run.results["motion_generator_31"]
+    assert cost["joints"] == 31 and cost["n"] > 1000
+    assert 0.0 < cost["time_ms"]["p50"] <= cost["time_ms"]["p99"] <= cost["time_ms"]["max"]
+    braking = run.results["motion_braking"]["joints"]
+    assert len(braking) == 7
+    for joint in braking.values():
+        assert 0.0 < joint["time_s"] <= 2.0 and joint["distance_rad"] > 0.0
+    palm = run.results["motion_palm_far"]
+    assert palm["success_rate"] == 1.0 and palm["distance_m"] == pytest.approx(0.3, abs=1e-3)
+    assert palm["max_tilt_deg"] <= 3.0 and palm["max_off_line_m"] <= 0.01
+    assert 0.0 < palm["mean_speed_m_s"] <= palm["peak_speed_m_s"]
