@@ -4,6 +4,7 @@ slim images have no curl) really reports a running server as healthy."""
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
 import subprocess
@@ -66,23 +67,85 @@ def test_compose_runs_mtrc_serve_on_the_published_port() -> None:
 
 
 def test_compose_builds_the_dockerfile_from_the_repository() -> None:
-    """The build context is the repository root and every file the image copies is there."""
+    """The build context is the repository root and every file the image copies is there and
+    let through by the root .dockerignore (the one file both the classic builder and BuildKit
+    read)."""
     build = _service()["build"]
     context = (DOCKER / build["context"]).resolve()
     assert context == ROOT
     assert (context / build["dockerfile"]).resolve() == DOCKER / "Dockerfile"
+    kept = {
+        line[1:].removesuffix("/**")
+        for line in (ROOT / ".dockerignore").read_text().splitlines()
+        if line.startswith("!")
+    }
     for copy in _instruction("COPY"):
         *sources, _target = shlex.split(copy)
         for source in sources:
             assert (ROOT / source).exists(), f"COPY {source}: not in the repository"
+            assert source.removeprefix("./") in kept, f"COPY {source}: not kept by .dockerignore"
 
 
-def test_image_is_slim_and_runs_as_an_unprivileged_user() -> None:
-    """A slim Python base image; the server runs as a user other than root."""
+def test_image_is_slim_pinned_and_runs_as_an_unprivileged_user() -> None:
+    """The base is a slim Python image pinned to a patch release and a Debian release (a build
+    argument, so that a stand-in can be given where no registry answers; compose's default is
+    the same image); the server runs as a user other than root."""
     (base,) = _instruction("FROM")
-    assert re.fullmatch(r"python:3\.1[1-9]-slim(-\w+)?", base), base
+    assert base == "${BASE_IMAGE}"
+    (arg,) = _instruction("ARG")
+    name, pinned = arg.split("=")
+    assert name == "BASE_IMAGE"
+    assert re.fullmatch(r"python:3\.1[1-9]\.\d+-slim-bookworm", pinned), pinned
+    assert _service()["build"]["args"]["BASE_IMAGE"] == f"${{MTRC_BASE_IMAGE:-{pinned}}}"
+    assert "bookworm" in (ROOT / "tools" / "docker-base.sh").read_text()
     users = _instruction("USER")
     assert users and users[-1] not in ("root", "0")
+
+
+def test_the_image_has_the_openmp_runtime_pinocchio_needs() -> None:
+    """pinocchio's wheels load libgomp.so.1, which slim images lack."""
+    installs = [line for line in _instruction("RUN") if "apt-get install" in line]
+    assert any("libgomp1" in line for line in installs), installs
+
+
+def _entrypoint(logs: Path, command: list[str], **env: str) -> subprocess.CompletedProcess[str]:
+    environment = {"PATH": os.environ["PATH"], "MTRC_LOGS": str(logs), **env}
+    return subprocess.run(
+        ["sh", str(DOCKER / "entrypoint.sh"), *command],
+        env=environment,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+
+
+def test_entrypoint_keeps_one_token_in_the_volume(tmp_path: Path) -> None:
+    """The first start makes a token (only its owner can read the file); later starts pass the
+    same one on; a token given in the environment wins and no file is written."""
+    show = ["sh", "-c", "echo $MTRC_SERVER__TOKEN"]
+    first = _entrypoint(tmp_path, show)
+    assert first.returncode == 0, first.stderr
+    token = first.stdout.strip()
+    assert len(token) >= 8
+    assert (tmp_path / "pairing-token").read_text().strip() == token
+    assert (tmp_path / "pairing-token").stat().st_mode & 0o077 == 0
+    assert _entrypoint(tmp_path, show).stdout.strip() == token
+    other = tmp_path / "other"
+    other.mkdir()
+    given = _entrypoint(other, show, MTRC_SERVER__TOKEN="given-token-123")
+    assert given.stdout.strip() == "given-token-123"
+    assert list(other.iterdir()) == []
+
+
+def test_entrypoint_refuses_a_log_path_that_is_not_a_directory(tmp_path: Path) -> None:
+    """Not a directory: one line naming it, exit 2, and the command does not run."""
+    target = tmp_path / "file"
+    target.write_text("")
+    done = _entrypoint(target, ["sh", "-c", "echo ran"])
+    assert done.returncode == 2
+    assert done.stdout == ""
+    assert done.stderr.count("\n") == 1 and f"{target} is not a directory" in done.stderr
 
 
 def test_healthchecks_ask_healthz_with_python() -> None:
