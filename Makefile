@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 PIP_VERSION := 26.3
 
-.PHONY: install run test lint format clean system-deps
+.PHONY: install run test test-docker lint format clean system-deps
 
 install: $(STAMP)
 
@@ -28,6 +28,11 @@ system-deps:
 
 test: lint system-deps
 	$(BIN)/python -m pytest
+
+# The image built with docker/compose.yaml and started on a docker engine (started here as
+# root when none runs); the base comes from Debian packages where no image registry answers.
+test-docker: install
+	bash tests/docker/run.sh
 
 format: install
 	$(BIN)/ruff check --fix .
