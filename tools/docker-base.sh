@@ -9,7 +9,7 @@
 # host's own CAs (/usr/local/share/ca-certificates) are trusted in the image as on the host.
 # Build with it: docker compose build --build-arg BASE_IMAGE=mtrc-base:bookworm-python3.11
 #
-# Usage (as root): tools/docker-base.sh      prints the image's name as its last line
+# Usage (as root): tools/docker-base.sh
 set -euo pipefail
 
 IMAGE=${MTRC_BASE_IMAGE:-mtrc-base:bookworm-python3.11}
@@ -23,7 +23,6 @@ say() { echo "docker-base: $*"; }
 
 if docker image inspect "$IMAGE" >/dev/null 2>&1; then
     say "reusing $IMAGE (Debian $SUITE from Debian packages, built before)"
-    echo "$IMAGE"
     exit 0
 fi
 
@@ -86,4 +85,3 @@ docker import \
     --message "Debian $SUITE (debootstrap) with Debian's python3.11: a stand-in for python:3.11-slim" \
     "$TARBALL" "$IMAGE" >/dev/null
 say "built $IMAGE from Debian packages (no image registry used)"
-echo "$IMAGE"

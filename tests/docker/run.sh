@@ -8,8 +8,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
+start=$SECONDS
 bash tools/docker-engine.sh start
 trap 'bash tools/docker-engine.sh stop' EXIT
+echo "test-docker: engine ready in $((SECONDS - start)) s"
 
 pinned=$(sed -n 's/^ARG BASE_IMAGE=//p' docker/Dockerfile)
 base=${MTRC_BASE_IMAGE:-}
@@ -25,7 +27,8 @@ elif pulled=$(timeout 120 docker pull -q "$pinned" 2>&1); then
 else
     echo "test-docker: no image registry reachable (docker pull $pinned: ${pulled##*$'\n'})"
     echo "test-docker: building the base image from Debian packages instead"
-    base=$(bash tools/docker-base.sh | tee /dev/stderr | tail -1)
+    base=mtrc-base:bookworm-python3.11
+    MTRC_BASE_IMAGE=$base bash tools/docker-base.sh
 fi
 echo "test-docker: base ready in $((SECONDS - start)) s"
 
