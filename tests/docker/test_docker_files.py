@@ -66,6 +66,18 @@ def test_compose_runs_mtrc_serve_on_the_published_port() -> None:
     assert _instruction("EXPOSE") == [str(args.port)]
 
 
+def test_compose_passes_the_public_url_and_token_on_and_keeps_the_logs() -> None:
+    """MTRC_SERVER__PUBLIC_URL and MTRC_SERVER__TOKEN come from the shell running compose
+    (names only: unset there, unset in the container); the session logs (and the pairing
+    token beside them) are on a named volume at the directory `serve` records to."""
+    service = _service()
+    assert set(service["environment"]) >= {"MTRC_SERVER__PUBLIC_URL", "MTRC_SERVER__TOKEN"}
+    record = build_parser().parse_args(service["command"][1:]).record
+    volume, target = service["volumes"][0].split(":")
+    assert (volume, Path(target)) == ("mtrc-logs", record)
+    assert volume in _compose()["volumes"]
+
+
 def test_compose_builds_the_dockerfile_from_the_repository() -> None:
     """The build context is the repository root and every file the image copies is there and
     let through by the root .dockerignore (the one file both the classic builder and BuildKit
