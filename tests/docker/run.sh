@@ -26,7 +26,7 @@ elif pulled=$(timeout 120 docker pull -q "$pinned" 2>&1); then
     echo "test-docker: base image $pinned (pinned, pulled)"
 else
     echo "test-docker: no image registry reachable (docker pull $pinned: ${pulled##*$'\n'})"
-    echo "test-docker: building the base image from Debian packages instead"
+    echo "test-docker: the base image is built from Debian packages instead (tools/docker-base.sh)"
     base=mtrc-base:bookworm-python3.11
     MTRC_BASE_IMAGE=$base bash tools/docker-base.sh
 fi
