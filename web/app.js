@@ -1,19 +1,28 @@
 // mtrc tablet page: five screens as tabs, the interlock, the touch area, the 3D view panel.
 // Plain ES modules, no build step. The server decides everything: the page sends raw touches,
 // button presses and heartbeats, and shows the `state` it gets back (<= 30 Hz).
+//
+// Every button acts on its own pointer events (press.js), never on `click`, so that a second
+// finger works while one holds the interlock. The interlock button, the status chips and the
+// message line show what the server says, not what the page hopes (PROTOCOL.md "The page").
 
 import { AxesScreen } from "./axes.js";
 import { loadPxPerMm, setupCalibration } from "./calibration.js";
 import { Connection } from "./connection.js";
 import { InterlockButton } from "./interlock.js";
 import { Overlay } from "./overlay.js";
+import { onPress } from "./press.js";
 import { SpeedControl } from "./speed.js";
 import { Touchpad } from "./touchpad.js";
+import { ViewerPanel } from "./viewer.js";
+import { errorSentence, ikSentence, sentence } from "./words.js";
 
 const $ = (sel) => document.querySelector(sel);
 const MODES = ["synergy_absolute", "synergy_relative", "fingertips", "axes", "arm"];
 const TOUCH_MODES = new Set(["synergy_absolute", "synergy_relative", "fingertips"]);
 const STEP_M = 0.01;
+const JOG_FRACTIONS = [0.1, 0.25, 0.5, 1];
+const MESSAGE_MS = 12000;
 
 const store = {
   get(key, fallback) {
@@ -25,8 +34,10 @@ const store = {
 const token = new URLSearchParams(location.search).get("token") || "";
 let mode = MODES.includes(store.get("mode")) ? store.get("mode") : "synergy_absolute";
 let synergy = store.get("synergy", "g1");
+let jog = JOG_FRACTIONS.includes(Number(store.get("jog"))) ? Number(store.get("jog")) : 0.25;
 let pxPerMm = loadPxPerMm();
 let lastState = null;
+let firstState = true;
 let messageTimer = 0;
 
 // --- parts -----------------------------------------------------------------------------------
@@ -41,23 +52,26 @@ const send = (message) => conn.send(message);
 const touchpad = new Touchpad(touchpadEl, (events) => send({ type: "pointers", events }));
 const overlay = new Overlay($("#overlay"));
 const interlock = new InterlockButton($("#interlock"), send);
-const axes = new AxesScreen($("#axes-grid"), send, () => Number($("#jog").value) / 100);
+const axes = new AxesScreen($("#axes-grid"), (message) => command(message), () => jog);
 const speed = new SpeedControl($("#speed-scale"), $("#speed-value"), (message) => command(message));
+const viewer = new ViewerPanel($("#viewer"), $("#viewer-frame"), $("#viewer-off"), $("#btn-viewer"), store);
 
 /** Send a message only the controller may send, or explain why not. */
 function command(message) {
   if (conn.role !== "controller") {
-    showMessage("Observer: take control first (Control button).");
+    say("This page only watches the robot: press Control to drive it.", "warn");
     return false;
   }
   return send(message);
 }
 
-function showMessage(text) {
+/** Show `text` in the message line (`level`: info, warn or bad). */
+function say(text, level = "bad") {
   const el = $("#message");
   el.textContent = text;
+  el.dataset.level = level;
   clearTimeout(messageTimer);
-  messageTimer = setTimeout(() => { el.textContent = ""; }, 5000);
+  messageTimer = setTimeout(() => { el.textContent = ""; }, MESSAGE_MS);
 }
 
 // --- screens ---------------------------------------------------------------------------------
@@ -72,106 +86,97 @@ function setMode(next, tell = true) {
     if (panel.classList.contains("always")) continue;
     panel.hidden = !panel.dataset.for.split(" ").includes(next);
   }
+  document.body.dataset.mode = next;
   touchpadEl.hidden = !TOUCH_MODES.has(next);
   $("#axes-screen").hidden = next !== "axes";
   $("#arm-screen").hidden = next !== "arm";
   if (!TOUCH_MODES.has(next)) touchpad.cancelAll();
+  if (next !== "axes") zeroBar.hidden = true;
+  if (next === "axes" && lastState) axes.update(lastState.joints);
   if (tell && conn.role === "controller") send({ type: "mode", mode: next });
 }
 
-for (const tab of document.querySelectorAll("#tabs button")) {
-  tab.addEventListener("click", () => setMode(tab.dataset.mode));
+for (const tab of document.querySelectorAll("#tabs button")) onPress(tab, () => setMode(tab.dataset.mode));
+
+/** A row of choice buttons in `group`; `chosen(value)` on a press; returns `mark(value)`. */
+function choices(group, values, label, chosen) {
+  group.replaceChildren();
+  const buttons = values.map((value) => {
+    const button = document.createElement("button");
+    button.type = "button";
+    button.textContent = label(value);
+    button.dataset.value = String(value);
+    button.setAttribute("role", "radio");
+    onPress(button, () => chosen(value));
+    group.append(button);
+    return button;
+  });
+  return (value) => {
+    for (const b of buttons) b.setAttribute("aria-checked", String(b.dataset.value === String(value)));
+  };
 }
 
 // synergy screens
-const select = $("#synergy-select");
-select.addEventListener("change", () => {
-  synergy = select.value;
-  store.set("synergy", synergy);
-  command({ type: "synergy", name: synergy });
-});
+let markSynergy = () => {};
+function chooseSynergy(name) {
+  synergy = name;
+  store.set("synergy", name);
+  markSynergy(name);
+  command({ type: "synergy", name });
+}
 for (const button of document.querySelectorAll("[data-preset]")) {
-  button.addEventListener("click", () => command({ type: "amplitudes", preset: button.dataset.preset }));
+  onPress(button, () => command({ type: "amplitudes", preset: button.dataset.preset }));
 }
 
 // fingertip plane and arm steps
 const vector = (text) => text.split(",").map(Number);
 for (const button of document.querySelectorAll("[data-plane]")) {
-  button.addEventListener("click", () => command({ type: "plane", offset: vector(button.dataset.plane) }));
+  onPress(button, () => command({ type: "plane", offset: vector(button.dataset.plane) }));
 }
 for (const button of document.querySelectorAll("[data-step]")) {
-  button.addEventListener("click", () => command({ type: "arm", step: vector(button.dataset.step).map((v) => Math.sign(v) * STEP_M) }));
+  onPress(button, () => command({ type: "arm", step: vector(button.dataset.step).map((v) => Math.sign(v) * STEP_M) }));
 }
-$("#arm-home").addEventListener("click", () => command({ type: "arm", home: true }));
+onPress($("#arm-home"), () => command({ type: "arm", home: true }));
 
-// axes
-$("#axes-stop").addEventListener("click", () => command({ type: "stop" }));
-$("#jog").addEventListener("input", () => { $("#jog-value").textContent = `${$("#jog").value} %`; });
-// All Zero asks for a confirmation inline (a modal dialog would make the interlock button
-// inert and so release it).
+// axes: Stop, All Zero with an inline confirmation (a modal dialog would make the interlock
+// button inert and so release it), the jog speed of + and -
+onPress($("#axes-stop"), () => command({ type: "stop" }));
 const zeroBar = $("#zero-confirm-bar");
 let zeroTimer = 0;
-$("#axes-zero").addEventListener("click", () => {
+onPress($("#axes-zero"), () => {
   zeroBar.hidden = false;
   clearTimeout(zeroTimer);
-  zeroTimer = setTimeout(() => { zeroBar.hidden = true; }, 8000);
+  zeroTimer = setTimeout(() => { zeroBar.hidden = true; }, 10000);
 });
-$("#zero-cancel").addEventListener("click", () => { zeroBar.hidden = true; });
-$("#zero-confirm").addEventListener("click", () => {
+onPress($("#zero-cancel"), () => { zeroBar.hidden = true; });
+onPress($("#zero-confirm"), () => {
   zeroBar.hidden = true;
   command({ type: "all_zero", confirm: true });
 });
+const markJog = choices($("#jog"), JOG_FRACTIONS, (f) => `${f * 100} %`, (f) => {
+  jog = f;
+  store.set("jog", String(f));
+  markJog(f);
+});
+markJog(jog);
 
 // --- tools -------------------------------------------------------------------------------------
 
 const controlButton = $("#btn-control");
-controlButton.addEventListener("click", () => conn.control(conn.role !== "controller"));
+onPress(controlButton, () => conn.control(conn.role !== "controller"));
+onPress($("#btn-viewer"), () => viewer.toggle());
 
-const viewerPanel = $("#viewer");
-const viewerFrame = $("#viewer-frame");
-let viewerShown = store.get("viewer", window.innerWidth > 820 ? "shown" : "hidden") === "shown";
-function showViewer(shown) {
-  viewerShown = shown;
-  store.set("viewer", shown ? "shown" : "hidden");
-  viewerPanel.classList.toggle("hidden", !shown);
-  $("#btn-viewer").setAttribute("aria-pressed", String(shown));
-  const url = conn.welcome && conn.welcome.viewer_url;
-  if (shown && url) {
-    if (viewerFrame.getAttribute("src") !== url) viewerFrame.src = url;
-    viewerFrame.hidden = false;
-    $("#viewer-off").hidden = true;
-  } else {
-    viewerFrame.hidden = true;
-    viewerFrame.removeAttribute("src"); // a hidden view costs nothing
-    $("#viewer-off").hidden = false;
-    $("#viewer-off").textContent = url || !conn.welcome ? "3D view hidden" : "3D view off on this server";
-  }
-}
-$("#btn-viewer").addEventListener("click", () => showViewer(!viewerShown));
-
-// viser's client switches to its phone layout below 576 px; a narrower panel shows it at
-// VIEWER_MIN_W px, scaled down.
-const VIEWER_MIN_W = 640;
-new ResizeObserver(() => {
-  const w = viewerPanel.clientWidth;
-  const h = viewerPanel.clientHeight;
-  const scale = w > 0 && w < VIEWER_MIN_W ? w / VIEWER_MIN_W : 1;
-  viewerFrame.style.width = `${w / scale}px`;
-  viewerFrame.style.height = `${h / scale}px`;
-  viewerFrame.style.transform = scale === 1 ? "" : `scale(${scale})`;
-}).observe(viewerPanel);
-
-// Full screen (on the Full button: browsers allow it only on a user gesture) also keeps the
-// screen awake; the button shows whether the page is in full screen.
+// Full screen (browsers allow it only on a user gesture: a touch's pointerup is one) also keeps
+// the screen awake; the button shows whether the page is in full screen.
 const fullscreenButton = $("#btn-fullscreen");
-fullscreenButton.addEventListener("click", () => {
+onPress(fullscreenButton, () => {
   const el = document.documentElement;
   keepAwake();
   if (document.fullscreenElement || document.webkitFullscreenElement) {
     (document.exitFullscreen || document.webkitExitFullscreen).call(document);
-  } else if (el.requestFullscreen) el.requestFullscreen().catch(() => showMessage("Full screen is not allowed here."));
+  } else if (el.requestFullscreen) el.requestFullscreen().catch(() => say("Full screen is not allowed here.", "warn"));
   else if (el.webkitRequestFullscreen) el.webkitRequestFullscreen();
-  else showMessage("This browser has no full screen for pages (add it to the home screen).");
+  else say("This browser has no full screen for pages (add the page to the home screen).", "warn");
 });
 for (const name of ["fullscreenchange", "webkitfullscreenchange"]) {
   document.addEventListener(name, () => {
@@ -190,7 +195,7 @@ setupCalibration($("#calibrate-dialog"), $("#btn-calibrate"), (value) => {
 // visible once it was asked for (browsers release it while the page is hidden). Its state is
 // the status line's data-wake-lock: "off" (never asked for), "pending", "held", "released"
 // (let go by the browser), "refused" (the browser said no) or "unavailable" (no Wake Lock API
-// here); the status line says "screen may sleep" when it was asked for and is not held.
+// here); a chip says "screen may sleep" when it was asked for and is not held.
 let wakeLock = null;
 let wakeWanted = false;
 let wakeState = "off";
@@ -216,11 +221,17 @@ async function keepAwake() {
     setWake("refused");
   }
 }
-$("#interlock").addEventListener("engage", keepAwake);
+interlock.addEventListener("engage", () => { keepAwake(); viewer.held(true); });
+interlock.addEventListener("release", () => { axes.stopMoving(); viewer.held(false); });
+interlock.addEventListener("state", (e) => {
+  if (e.detail === "dropped") {
+    say("The interlock dropped and the robot stopped (the page or its connection was late). Lift your finger and press again.");
+  }
+  renderStatus();
+});
 document.addEventListener("visibilitychange", () => {
   if (document.hidden) { touchpad.cancelAll(); axes.stopMoving(); } else if (wakeWanted) keepAwake();
 });
-$("#interlock").addEventListener("pointerup", () => axes.stopMoving());
 
 let resizeTimer = 0;
 new ResizeObserver(() => { clearTimeout(resizeTimer); resizeTimer = setTimeout(() => conn.hello(), 150); }).observe(touchpadEl);
@@ -229,50 +240,75 @@ new ResizeObserver(() => { clearTimeout(resizeTimer); resizeTimer = setTimeout((
 
 conn.addEventListener("welcome", (e) => {
   const w = e.detail;
-  select.replaceChildren(...w.synergies.map((name) => new Option(name, name)));
-  if (!w.synergies.includes(synergy)) synergy = w.synergies[0];
-  select.value = synergy;
+  if (!w.synergies.includes(synergy)) synergy = w.synergies[0] || "g1";
+  markSynergy = choices($("#synergy-select"), w.synergies, (name) => name, chooseSynergy);
+  markSynergy(synergy);
   axes.build(w.joints);
-  showViewer(viewerShown);
+  viewer.setUrl(w.viewer_url);
+  firstState = true;
 });
 
 conn.addEventListener("role", () => {
   const controller = conn.role === "controller";
   controlButton.setAttribute("aria-pressed", String(controller));
-  controlButton.textContent = controller ? "Release" : "Control";
+  controlButton.textContent = controller ? "Give up control" : "Take control";
   speed.setEnabled(controller);
+  interlock.setController(controller);
   if (controller) {
     controlRetries = 0;
     send({ type: "mode", mode });
-    send({ type: "synergy", name: synergy });
-  } else {
-    interlock.release();
+    if (synergy) send({ type: "synergy", name: synergy });
   }
   renderStatus();
 });
 
 conn.addEventListener("state", (e) => {
-  const before = lastState;
+  const before = firstState ? null : lastState;
   lastState = e.detail;
-  if (!before || before.interlock !== lastState.interlock || before.robot !== lastState.robot) renderStatus();
-  const amps = lastState.amplitudes || [];
-  for (const span of document.querySelectorAll("[data-amp]")) {
-    const v = amps[Number(span.dataset.amp)];
-    span.textContent = typeof v === "number" ? v.toFixed(1) : "–";
-  }
-  const palm = lastState.palm;
-  $("#palm-readout").textContent = palm ? palm.map((v) => `${(v * 100).toFixed(1)}`).join(", ") + " cm" : "–";
+  firstState = false;
+  interlock.serverState(Boolean(lastState.interlock), lastState.ack_t);
+  showReadouts(lastState);
   if (mode === "axes") axes.update(lastState.joints);
   speed.update(lastState.speed_scale);
   const tips = lastState.fingertips || [];
   overlay.track(tips);
   if (touchpad.down.size === 0) touchpad.forgetLifted(new Set(tips.map((f) => overlay.pointerOf(f))));
+  if (before) tellNews(before, lastState);
+  if (!before || before.interlock !== lastState.interlock || before.robot !== lastState.robot) renderStatus();
 });
+
+/** The read-outs show what the robot does: "not applied" while the interlock is off. */
+function showReadouts(state) {
+  const amps = state.amplitudes || [];
+  for (const span of document.querySelectorAll("[data-amp]")) {
+    const v = amps[Number(span.dataset.amp)];
+    span.textContent = typeof v === "number" ? v.toFixed(1) : "–";
+  }
+  const applied = state.interlock ? "" : "not applied: interlock off";
+  $("[data-applied]").textContent = applied;
+  const palm = state.palm;
+  const where = palm ? palm.map((v) => `${(v * 100).toFixed(1)}`).join(", ") + " cm" : "–";
+  $("#palm-readout").textContent = palm && applied ? `${where} (${applied})` : where;
+}
+
+/** IK failures and the server's notices (clipping, not applied) as sentences, once each. */
+function tellNews(before, state) {
+  const ik = state.ik;
+  const old = before.ik;
+  if (ik && !ik.ok && (!old || old.ok || old.ms !== ik.ms || old.error_code !== ik.error_code)) {
+    say(ikSentence(ik));
+  }
+  const notice = state.notice;
+  if (notice && (!before.notice || before.notice.n !== notice.n)) say(sentence(notice.detail), "warn");
+  if (state.robot !== before.robot && state.robot === "lost") {
+    say(sentence(state.robot_detail || "The robot stopped answering: it is stopped until it is back."));
+  }
+}
 
 let controlRetries = 0;
 conn.addEventListener("error", (e) => {
   const err = e.detail;
-  showMessage(`${err.code}${err.ref ? ` (${err.ref})` : ""}: ${err.detail}`);
+  say(errorSentence(err), err.code === "not_controller" || err.ref === "control" ? "warn" : "bad");
   // The lease is kept a few seconds for a page that lost its connection: ask again then.
   if (err.ref === "control" && /try again/.test(err.detail) && controlRetries < 8) {
     controlRetries += 1;
@@ -280,33 +316,53 @@ conn.addEventListener("error", (e) => {
   }
 });
 conn.addEventListener("status", () => {
-  if (conn.state !== "open") { touchpad.cancelAll(); interlock.release(); }
+  if (conn.state !== "open") { touchpad.cancelAll(); interlock.setController(false); }
+  if (conn.state === "refused") {
+    say("This page's pairing token is no longer valid (the server restarted): scan the QR code again.");
+  }
   renderStatus();
 });
 
-// --- status: connection, role, robot, interlock, latency; always visible --------------------
+// --- status chips: connection, role, robot, interlock, latency; always wholly visible --------
+
+function chip(id, text, level, title = "") {
+  const el = document.getElementById(id);
+  if (el.textContent !== text) el.textContent = text;
+  el.dataset.level = level;
+  el.title = title;
+}
 
 function renderStatus() {
-  const el = $("#status");
-  const parts = [];
-  let bad = false;
-  if (conn.state === "open") parts.push("connected");
-  else if (conn.state === "refused") { parts.push("refused: wrong or missing token"); bad = true; }
-  else if (conn.state === "closed") { parts.push("disconnected, reconnecting"); bad = true; }
-  else parts.push("connecting");
-  if (conn.state === "open") {
-    parts.push(conn.role === "controller" ? "controller" : "observer");
-    if (lastState) {
-      parts.push(`robot ${lastState.robot}`);
-      parts.push(lastState.interlock ? "interlock engaged" : "interlock off");
-      if (lastState.robot !== "ok") bad = true;
-    }
-    if (conn.latencyMs !== null) parts.push(`${conn.latencyMs.toFixed(0)} ms`);
-  }
-  if (wakeWanted && wakeState !== "held" && wakeState !== "pending") parts.push("screen may sleep");
-  el.textContent = parts.join(" · ");
-  el.classList.toggle("bad", bad);
-  el.classList.toggle("ok", !bad && conn.role === "controller");
+  const open = conn.state === "open";
+  const connection = {
+    open: ["connected", "ok"],
+    connecting: ["connecting…", "wait"],
+    closed: ["disconnected: reconnecting…", "bad"],
+    refused: ["pairing token no longer valid: scan the QR code again", "bad"],
+  }[conn.state] || [conn.state, "wait"];
+  chip("status-connection", ...connection);
+  const controller = conn.role === "controller";
+  chip("status-role", open ? (controller ? "in control" : "watching only") : "–", open ? (controller ? "ok" : "warn") : "wait",
+    controller ? "this page drives the robot" : "another page drives the robot, or none: press Control");
+  const robot = lastState && open ? lastState.robot : null;
+  const robotWords = { ok: ["robot ok", "ok"], initializing: ["robot starting", "wait"], lost: ["robot lost", "bad"] };
+  chip("status-robot", ...(robotWords[robot] || ["robot –", "wait"]), (lastState && lastState.robot_detail) || "");
+  let lock;
+  if (!open || !lastState) lock = ["interlock –", "wait"];
+  else if (!controller) lock = lastState.interlock ? ["robot interlock on", "ok"] : ["robot interlock off", "wait"];
+  else lock = {
+    engaged: ["interlock engaged", "ok"],
+    dropped: ["interlock dropped: lift, press again", "bad"],
+    off: [interlock.engaged ? "interlock engaging…" : "interlock off", "wait"],
+  }[interlock.state] || ["interlock off", "wait"];
+  chip("status-interlock", ...lock);
+  const ms = conn.latencyMs;
+  const latency = open && ms !== null ? [`${ms.toFixed(0)} ms`, ms <= 100 ? "ok" : ms <= 250 ? "warn" : "bad"] : ["– ms", "wait"];
+  chip("status-latency", ...latency, "round trip of the latest heartbeat");
+  const wake = $("#status-wake");
+  wake.hidden = !(wakeWanted && wakeState !== "held" && wakeState !== "pending");
+  const bad = connection[1] === "bad" || (lastState && open && lastState.robot !== "ok");
+  $("#status").classList.toggle("bad", Boolean(bad));
 }
 
 // --- one loop per animation frame: heartbeats, touches, overlay ------------------------------
@@ -332,4 +388,5 @@ window.mtrc = {
   get latencyMs() { return conn.latencyMs; },
   get connection() { return conn.state; },
   get wakeLock() { return wakeState; },
+  get interlock() { return interlock.state; },
 };

@@ -1,7 +1,9 @@
 // The axis screen (seed 4.1.5, 5.2.3): one widget per joint, target in bold over measured
 // (degrees), the background coloured by the tracking error |measured - target|: green up to
 // 0.5 deg, yellow up to 2.5 deg, red beyond. Holding + or - moves the axis at constant speed
-// (`axis {joint, velocity}`), letting go sends velocity 0. Coupled J1 joints are greyed out.
+// (`axis {joint, velocity}`), letting go sends velocity 0; the buttons follow their own
+// pointer events, so they work while another finger holds the interlock. Coupled J1 joints
+// are greyed out.
 
 export const COUPLED = new Set(["FFJ1", "MFJ1", "RFJ1", "LFJ1"]);
 const DEG = 180 / Math.PI;
@@ -40,9 +42,9 @@ export class AxesScreen {
       el.setAttribute("data-testid", `axis-${joint.name}`);
       el.innerHTML =
         `<h3>${joint.name}</h3>` +
-        `<button class="minus" aria-label="${joint.name} minus">−</button>` +
+        `<button class="minus" data-testid="axis-${joint.name}-minus" aria-label="${joint.name} minus">−</button>` +
         `<div class="values"><b class="target">–</b><span class="measured">–</span></div>` +
-        `<button class="plus" aria-label="${joint.name} plus">+</button>`;
+        `<button class="plus" data-testid="axis-${joint.name}-plus" aria-label="${joint.name} plus">+</button>`;
       if (!coupled) {
         this._hold(el.querySelector(".minus"), joint, -1);
         this._hold(el.querySelector(".plus"), joint, +1);
@@ -58,13 +60,22 @@ export class AxesScreen {
   }
 
   _hold(button, joint, sign) {
+    let pointer = null;
     const start = (e) => {
       e.preventDefault();
+      if (pointer !== null) return;
+      pointer = e.pointerId;
       try { button.setPointerCapture(e.pointerId); } catch { /* gone */ }
-      this.moving = joint.name;
-      this.send({ type: "axis", joint: joint.name, velocity: sign * joint.max_velocity * this.jogFraction() });
+      button.classList.add("pressed");
+      if (this.moving && this.moving !== joint.name) this.stopMoving();
+      if (this.send({ type: "axis", joint: joint.name, velocity: sign * joint.max_velocity * this.jogFraction() })) {
+        this.moving = joint.name;
+      }
     };
-    const stop = () => {
+    const stop = (e) => {
+      if (e.pointerId !== pointer) return;
+      pointer = null;
+      button.classList.remove("pressed");
       if (this.moving !== joint.name) return;
       this.moving = null;
       this.send({ type: "axis", joint: joint.name, velocity: 0 });
@@ -73,6 +84,7 @@ export class AxesScreen {
     button.addEventListener("pointerup", stop);
     button.addEventListener("pointercancel", stop);
     button.addEventListener("lostpointercapture", stop);
+    button.addEventListener("touchstart", (e) => e.preventDefault(), { passive: false });
     button.addEventListener("contextmenu", (e) => e.preventDefault());
   }
 

@@ -2,6 +2,8 @@
 // 7810 ID-1, 85.60 mm wide) on screen, kept in localStorage. Without calibration: the CSS
 // reference of 96 px per inch.
 
+import { onPress } from "./press.js";
+
 export const CARD_MM = 85.6;
 export const DEFAULT_PX_PER_MM = 96 / 25.4;
 const KEY = "mtrc.px_per_mm";
@@ -32,7 +34,7 @@ export function setupCalibration(dialog, openButton, changed) {
     card.style.width = `${px}px`;
     readout.textContent = `${(px / CARD_MM).toFixed(3)} px/mm`;
   };
-  openButton.addEventListener("click", () => {
+  onPress(openButton, () => {
     const px = Math.round(loadPxPerMm() * CARD_MM);
     slider.max = String(Math.max(400, Math.floor(window.innerWidth * 0.9)));
     slider.value = String(px);
@@ -40,12 +42,12 @@ export function setupCalibration(dialog, openButton, changed) {
     dialog.showModal();
   });
   slider.addEventListener("input", () => show(Number(slider.value)));
-  dialog.querySelector("#calibrate-reset").addEventListener("click", () => {
+  onPress(dialog.querySelector("#calibrate-reset"), () => {
     const px = Math.round(DEFAULT_PX_PER_MM * CARD_MM);
     slider.value = String(px);
     show(px);
   });
-  dialog.querySelector("#calibrate-done").addEventListener("click", () => {
+  onPress(dialog.querySelector("#calibrate-done"), () => {
     const value = Number(slider.value) / CARD_MM;
     savePxPerMm(value);
     dialog.close();

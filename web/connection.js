@@ -1,6 +1,11 @@
 // The websocket to the server (PROTOCOL.md "Websocket"): connect with the page's token,
 // say hello, ask for the controller lease, reconnect after a loss. Times `t` are
 // performance.now() milliseconds.
+//
+// A socket that closes before it ever opened, or with 1008 before the welcome, may have been
+// refused for its token (a server restarted with a new one): the page asks
+// `GET /token-check?token=...` (200 valid, 403 not) and, when the token is no longer valid,
+// stops reconnecting (`state` "refused") instead of trying for ever.
 
 const RETRY_MS = [300, 700, 1500, 3000];
 
@@ -15,7 +20,7 @@ export class Connection extends EventTarget {
     this.helloFields = helloFields;
     this.clientId = Connection.clientId();
     this.ws = null;
-    this.state = "connecting"; // connecting | open | closed | refused
+    this.state = "connecting"; // connecting | open | closed | refused (the token is not valid)
     this.welcome = null;
     this.role = "observer";
     this.wantControl = true;
@@ -47,7 +52,9 @@ export class Connection extends EventTarget {
     this._emit("status");
     const ws = new WebSocket(this.url());
     this.ws = ws;
+    let opened = false;
     ws.onopen = () => {
+      opened = true;
       this.retries = 0;
       this.state = "open";
       this.hello(true);
@@ -59,22 +66,48 @@ export class Connection extends EventTarget {
       if (this.ws !== ws) return;
       this.ws = null;
       this.role = "observer";
-      this.state = event.code === 1008 && !this.welcome ? "refused" : "closed";
+      this.state = "closed";
       this._emit("status");
       this._emit("role");
-      const delay = RETRY_MS[Math.min(this.retries, RETRY_MS.length - 1)];
-      this.retries += 1;
-      this.retryAt = performance.now() + delay;
-      setTimeout(() => this.open(), delay);
+      const suspicious = !opened || (event.code === 1008 && !this._welcomed);
+      this._welcomed = false;
+      (suspicious ? this.tokenValid() : Promise.resolve(true)).then((valid) => {
+        if (valid === false) {
+          this.state = "refused";
+          this._emit("status");
+          return; // a new pairing is needed: scan the QR code again
+        }
+        const delay = RETRY_MS[Math.min(this.retries, RETRY_MS.length - 1)];
+        this.retries += 1;
+        this.retryAt = performance.now() + delay;
+        setTimeout(() => this.open(), delay);
+      });
     };
   }
 
-  /** Send a client message (adds `t`); false if the socket is not open. */
+  /** Whether the server takes this page's token: true, false, or null when it cannot be
+   * asked (the server is down). */
+  async tokenValid() {
+    try {
+      const response = await fetch(`/token-check?token=${encodeURIComponent(this.token)}`, {
+        cache: "no-store",
+        credentials: "omit",
+      });
+      if (response.status === 200) return true;
+      if (response.status === 403) return false;
+      return null;
+    } catch {
+      return null;
+    }
+  }
+
+  /** Send a client message (adds `t`); its `t`, or false if the socket is not open. */
   send(message) {
     const ws = this.ws;
     if (!ws || ws.readyState !== WebSocket.OPEN) return false;
-    ws.send(JSON.stringify({ ...message, t: performance.now() }));
-    return true;
+    const t = performance.now();
+    ws.send(JSON.stringify({ ...message, t }));
+    return t;
   }
 
   /** The touch geometry: on connecting, and again when it changed (resize, calibration);
@@ -102,6 +135,7 @@ export class Connection extends EventTarget {
     try { message = JSON.parse(data); } catch { return; }
     if (message.type === "welcome") {
       this.welcome = message;
+      this._welcomed = true;
       this._emit("welcome", message);
     } else if (message.type === "state") {
       // Round trip of the newest heartbeat: measured on the first state that echoes it.

@@ -1,25 +1,50 @@
-// The dead-man button: held = engaged. While held the page sends `heartbeat` at least every
-// 100 ms, from a timer and from animation frames (browsers delay timers during touches); the
-// server stops the robot 250 ms after the last one. Released (finger up, cancelled, capture
-// lost, page hidden) it sends `interlock {engaged: false}` at once.
+// The dead-man button: held = the robot may move. While held the page sends `heartbeat` at
+// least every 100 ms, from a timer and from animation frames (browsers delay timers during
+// touches); the server stops the robot 250 ms after the last one. Released (finger up,
+// cancelled, capture lost, page hidden) it sends `interlock {engaged: false}` at once.
+//
+// What the button shows is the truth (PROTOCOL.md "The page", `data-state`):
+// - `off`: not pressed (or pressed and not yet confirmed by the server);
+// - `engaged`: pressed, and the server's effective interlock (`state.interlock`) is true;
+// - `dropped`: pressed, but the server's effective interlock is false while this page holds the
+//   lease (heartbeats were late, the connection hiccuped): lift and press again;
+// - `observer`: this page does not hold the lease; the button is disabled.
+// Only states that the server sent after it took the press count: the press is followed by a
+// heartbeat, and a state whose `ack_t` is at least that heartbeat's `t` came after both.
 
 const HELD_EVERY_MS = 50;
 const IDLE_EVERY_MS = 500; // for the latency read-out only
+const CONFIRM_MS = 1000; // a press the server has not confirmed by then counts as dropped
 
-export class InterlockButton {
+const WORDS = {
+  off: ["▶", "hold to move"],
+  waiting: ["…", "engaging"],
+  engaged: ["❚❚", "engaged"],
+  dropped: ["!", "dropped: lift, press again"],
+  observer: ["👁", "watching only"],
+};
+
+export class InterlockButton extends EventTarget {
   /**
    * @param {HTMLElement} button
-   * @param {(message: object) => boolean} send
+   * @param {(message: object) => number|false} send returns the message's `t`, false if not sent
    */
   constructor(button, send) {
+    super();
     this.button = button;
     this.send = send;
     this.held = null; // the pointerId (or "key") holding it
     this.lastBeat = -Infinity;
+    this.controller = false;
+    this.pressT = null; // `t` of the heartbeat sent with the press
+    this.pressedAt = 0;
+    this.confirmed = false;
+    this.serverOn = false;
+    this.state = "off";
     const on = (name, fn) => button.addEventListener(name, fn, { passive: false });
     on("pointerdown", (e) => {
       e.preventDefault();
-      if (this.held !== null) return;
+      if (this.held !== null || !this.controller) return;
       try { button.setPointerCapture(e.pointerId); } catch { /* gone */ }
       this.engage(e.pointerId);
     });
@@ -31,7 +56,7 @@ export class InterlockButton {
     on("touchstart", (e) => e.preventDefault());
     // Desktop: holding the space bar works like holding the button.
     window.addEventListener("keydown", (e) => {
-      if (e.code === "Space" && !e.repeat && this.held === null && !isTyping(e.target)) {
+      if (e.code === "Space" && !e.repeat && this.held === null && this.controller && !isTyping(e.target)) {
         e.preventDefault();
         this.engage("key");
       }
@@ -39,23 +64,47 @@ export class InterlockButton {
     window.addEventListener("keyup", (e) => { if (e.code === "Space" && this.held === "key") this.release(); });
     window.addEventListener("blur", () => this.release());
     document.addEventListener("visibilitychange", () => { if (document.hidden) this.release(); });
-    setInterval(() => this.beat(), HELD_EVERY_MS);
+    setInterval(() => { this.beat(); this._show(); }, HELD_EVERY_MS);
+    this._show();
   }
 
   get engaged() { return this.held !== null; }
 
   engage(holder) {
     this.held = holder;
+    this.confirmed = false;
+    this.pressedAt = performance.now();
     this.send({ type: "interlock", engaged: true });
+    const t = this.send({ type: "heartbeat" });
+    this.pressT = typeof t === "number" ? t : null;
     this.lastBeat = performance.now();
     this._show();
-    this.button.dispatchEvent(new CustomEvent("engage"));
+    this.dispatchEvent(new CustomEvent("engage"));
   }
 
   release() {
     if (this.held === null) return;
     this.held = null;
     this.send({ type: "interlock", engaged: false });
+    this._show();
+    this.dispatchEvent(new CustomEvent("release"));
+  }
+
+  /** This page holds the controller lease (true) or only watches (false). */
+  setController(controller) {
+    this.controller = controller;
+    if (!controller) this.release();
+    this._show();
+  }
+
+  /** A `state` from the server: its effective interlock and the heartbeat it acknowledges. */
+  serverState(interlock, ackT) {
+    this.serverOn = interlock;
+    const after = this.pressT !== null && typeof ackT === "number" && ackT >= this.pressT;
+    if (this.held !== null && after) {
+      if (interlock) this.confirmed = true;
+      else if (!this.confirmed) this.confirmed = "refused";
+    }
     this._show();
   }
 
@@ -67,12 +116,33 @@ export class InterlockButton {
     }
   }
 
+  _current() {
+    if (!this.controller) return "observer";
+    if (this.held === null) return "off";
+    if (this.confirmed === true) return this.serverOn ? "engaged" : "dropped";
+    if (this.confirmed === "refused" || performance.now() - this.pressedAt > CONFIRM_MS) return "dropped";
+    return "waiting";
+  }
+
   _show() {
-    const on = this.held !== null;
-    this.button.classList.toggle("engaged", on);
-    this.button.setAttribute("aria-pressed", String(on));
-    this.button.querySelector(".icon").textContent = on ? "❚❚" : "▶";
-    this.button.querySelector(".text").textContent = on ? "engaged" : "hold to move";
+    const look = this._current();
+    const state = look === "waiting" ? "off" : look;
+    const changed = state !== this.state;
+    this.state = state;
+    const b = this.button;
+    if (b.dataset.look !== look) {
+      b.dataset.look = look;
+      b.dataset.state = state;
+      b.disabled = look === "observer";
+      b.setAttribute("aria-pressed", String(this.held !== null));
+      const [icon, text] = WORDS[look];
+      b.querySelector(".icon").textContent = icon;
+      b.querySelector(".text").textContent = text;
+      b.title = look === "observer"
+        ? "Another page drives the robot, or this one gave control up: press Control to ask for it"
+        : "Hold while the robot may move (dead-man button)";
+    }
+    if (changed) this.dispatchEvent(new CustomEvent("state", { detail: state }));
   }
 }
 

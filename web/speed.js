@@ -4,6 +4,8 @@
 // shows the live value, so every page shows the same; slowing down works with the interlock
 // released. Observers see the buttons disabled.
 
+import { onPress } from "./press.js";
+
 export const FRACTIONS = [0.1, 0.25, 0.5, 1];
 
 export class SpeedControl {
@@ -24,7 +26,7 @@ export class SpeedControl {
       button.textContent = `${fraction * 100} %`;
       button.title = `${fraction * 100} % of the server's maximum speed scale`;
       button.setAttribute("aria-pressed", "false");
-      button.addEventListener("click", () => this.choose(fraction));
+      onPress(button, () => this.choose(fraction));
       group.append(button);
       return { button, fraction };
     });

@@ -4,6 +4,7 @@ Routes (PROTOCOL.md):
 
 - ``GET /?token=T``: the tablet page (``web/index.html``); its files under ``/static/``.
 - ``GET /healthz``: ``{"status": "ok"}`` (200) once the Runtime runs, 503 before.
+- ``GET /token-check?token=T``: ``{"valid": true}`` (200) or ``{"valid": false}`` (403).
 - ``WS /ws?token=T``: the session websocket (``session.Hub``).
 - ``GET /viewer/`` and ``WS /viewer``: viser's client and its websocket, relayed to viser's own
   loopback port (``viewer.py``), so one port and one certificate cover everything.
@@ -45,6 +46,7 @@ from mtrc.server.recording import Recorder
 from mtrc.server.relay import relay_viewer
 from mtrc.server.session import CLOSE_POLICY, Hub, Limits, RuntimeLike
 from mtrc.server.viewer import RobotViewer, frame_from
+from mtrc.server.viewer_page import viewer_client_html
 
 _log = logging.getLogger(__name__)
 
@@ -244,6 +246,13 @@ def create_app(
             return JSONResponse({"status": "starting"}, status_code=503)
         return JSONResponse({"status": "ok"})
 
+    @app.get("/token-check")
+    async def token_check(request: Request) -> JSONResponse:
+        """Whether ``?token=`` is this server's pairing token: 200 or 403 (for a page whose
+        websocket handshake was refused, e.g. after a restart with a new token)."""
+        valid = token_ok(request.query_params.get("token"), served.token)
+        return JSONResponse({"valid": valid}, status_code=200 if valid else 403)
+
     @app.get("/")
     async def page(request: Request) -> Response:
         if not token_ok(request.query_params.get("token"), served.token):
@@ -282,10 +291,7 @@ def create_app(
             return HTMLResponse("<p>The 3D view is off (mtrc serve --no-viewer).</p>", 404)
         if not token_ok(_given_token(request.query_params, request.cookies), served.token):
             return _forbidden_page()
-        import viser
-
-        client = Path(viser.__file__).parent / "client" / "build" / "index.html"
-        response = FileResponse(client, headers={"Cache-Control": "no-cache"})
+        response = HTMLResponse(viewer_client_html(), headers={"Cache-Control": "no-cache"})
         _set_cookie(response, request, served.token)
         return response
 

@@ -93,6 +93,7 @@ from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
+from mtrc.server.notices import NOT_APPLIED, Notices, clip_detail, edge_detail, ik_detail
 from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
@@ -302,6 +303,7 @@ class Runtime:
         self._mode: str | None = None
         self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK()
         self._ik_status: dict[str, Any] | None = None
+        self._notices = Notices()
         self._rate_hz = float(settings.axes.rate_hz)
         self._t0: float | None = None
         self._ticks = 0
@@ -383,7 +385,9 @@ class Runtime:
                 control = self._arm if answer.job.owner == "arm" else self._fingertips
                 decision = control.judge(answer, self._robot_state())
                 if decision.status is not None:
-                    self._ik_status = decision.status
+                    code = int(decision.status.get("error_code", 0))  # type: ignore[call-overload]
+                    detail = ik_detail(code, answer.job.owner, self.settings.arm.max_jump_deg)
+                    self._ik_status = {**decision.status, "detail": detail}
                 if decision.targets is not None and self._accepting():
                     self.axes.set_targets(decision.targets)
                 if decision.job is not None:
@@ -561,6 +565,7 @@ class Runtime:
         if engaged:
             self.axes.set_interlock(True)
             self._last_beat = now
+            self._notices.end_run()
         else:
             self._halt()
 
@@ -572,6 +577,8 @@ class Runtime:
         moved = self._mode == "fingertips" and self._fingertips.feed(message.events)
         if moved and self._accepting():
             self._post(self._fingertips.new_goal(self._robot_state()))
+        elif moved and self.axes.initialized:
+            self._notices.post(NOT_APPLIED, repeat=False)
 
     def _apply_gestures(self, events: list[GestureEvent]) -> None:
         """Pass gesture events to the synergy screens' control; its targets reach the robot
@@ -586,6 +593,11 @@ class Runtime:
         self._apply_synergy(update)
         if update.palm is not None and self._accepting():
             self._post(self._arm.move_to(update.palm, state))
+            edge = edge_detail(update.palm.position, self._box, "the palm target")
+            if edge is not None:
+                self._notices.post(edge, repeat=False)
+        elif (update.palm is not None or update.hand is not None) and self.axes.initialized:
+            self._notices.post(NOT_APPLIED, repeat=False)
 
     def _apply_synergy(self, update: SynergyUpdate) -> None:
         if update.hand is not None and self._accepting():
@@ -617,14 +629,26 @@ class Runtime:
         if message.home:
             self._post(self._arm.go_home(state))
         elif message.step is not None:
+            start = self._arm.reference(state)
             self._post(self._arm.step(message.step, state))
+            target = self._arm.target
+            if start is not None and target is not None:
+                wanted = [a + float(d) for a, d in zip(start.position, message.step, strict=True)]
+                clipped = clip_detail(wanted, target.position, self._box, "the palm target")
+                if clipped is not None:
+                    self._notices.post(clipped)
 
     def _plane(self, offset: tuple[float, float, float]) -> None:
         """Move the fingertip plane [m] (clipped so the palm stays in the box); fingertips in
         use get a new goal."""
         self._require_accepting()
+        before = self._fingertips.base
         if self._fingertips.move_plane(offset) and self._mode == "fingertips":
             self._post(self._fingertips.new_goal(self._robot_state()))
+        wanted = [b + float(d) for b, d in zip(before, offset, strict=True)]
+        clipped = clip_detail(wanted, self._fingertips.base, None, "the fingertip plane")
+        if clipped is not None:
+            self._notices.post(clipped + " (the palm must stay inside the safe box)")
 
     def _set_speed_scale(self, value: float) -> None:
         """The live speed scale (a fraction of the axes' maximum speeds), at most the
@@ -703,6 +727,7 @@ class Runtime:
             "palm": self.palm(),
             "fingertips": self.fingertips(),
             "ik": self._ik_status,
+            "notice": self._notices.record(),
             "speed_scale": {
                 "value": self.axes.speed_scale,
                 "max": self.settings.axes.speed_scale,

@@ -132,8 +132,44 @@ class Tablet:
         self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": [point]})
 
     def up_all(self) -> None:
+        if not self.fingers:
+            return
         self.fingers.clear()
         self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+
+    def tap(self, testid: str, finger: int = 5) -> None:
+        """A tap of ``finger`` on the element: down and up at its centre (other fingers stay)."""
+        x, y = self.center(testid)
+        self.down(finger, x, y)
+        self.page.wait_for_timeout(30)
+        self.up(finger)
+
+    def hold_interlock(self, finger: int = 0) -> None:
+        """``finger`` on the interlock button until the page shows it engaged."""
+        self.down(finger, *self.center("interlock"))
+        self.wait_interlock("engaged")
+
+    def wait_interlock(self, state: str, timeout_ms: float = 15000) -> None:
+        """Wait until the interlock button's ``data-state`` is ``state``."""
+        self.page.wait_for_function(
+            "(want) => document.querySelector('[data-testid=interlock]').dataset.state === want",
+            arg=state,
+            timeout=timeout_ms,
+        )
+
+    def message(self) -> str:
+        """The page's message line."""
+        return self.page.get_by_test_id("message").inner_text()
+
+    def wait_message(self, fragment: str, timeout_ms: float = 15000) -> str:
+        """Wait until the message line contains ``fragment`` (case-insensitive); its text."""
+        self.page.wait_for_function(
+            "(f) => document.querySelector('[data-testid=message]').textContent"
+            ".toLowerCase().includes(f)",
+            arg=fragment.lower(),
+            timeout=timeout_ms,
+        )
+        return self.message()
 
     def state(self) -> dict[str, Any]:
         state: dict[str, Any] = self.page.evaluate("window.mtrc.state")
@@ -169,7 +205,19 @@ def tablet(served: Served, browser: Browser) -> Iterator[Tablet]:
         yield tablet
         assert not errors, errors
     finally:
+        tablet.up_all()
         if page.evaluate("window.mtrc.role") == "controller":
-            page.click("#btn-control")  # give the lease up for the next test
+            tablet.tap("control")  # give the lease up for the next test
             page.wait_for_function("window.mtrc.role === 'observer'")
         context.close()
+
+
+def new_tablet(browser: Browser, url: str, viewport: ViewportSize = VIEWPORT) -> Tablet:
+    """Another touch page at ``url`` (its context closes with ``tablet.page.context``)."""
+    context = browser.new_context(has_touch=True, viewport=viewport)
+    context.add_init_script("localStorage.setItem('mtrc.viewer', 'hidden');")
+    page = context.new_page()
+    cdp = context.new_cdp_session(page)
+    cdp.send("Emulation.setTouchEmulationEnabled", {"enabled": True, "maxTouchPoints": 5})
+    page.goto(url)
+    return Tablet(page, cdp)
