@@ -253,7 +253,7 @@ conn.addEventListener("role", () => {
   controlButton.setAttribute("aria-pressed", String(controller));
   controlButton.textContent = controller ? "Give up control" : "Take control";
   speed.setEnabled(controller);
-  interlock.setController(controller);
+  interlock.setController(controller, conn.state === "open" ? "watching only" : "not connected");
   if (controller) {
     controlRetries = 0;
     send({ type: "mode", mode });
@@ -316,7 +316,7 @@ conn.addEventListener("error", (e) => {
   }
 });
 conn.addEventListener("status", () => {
-  if (conn.state !== "open") { touchpad.cancelAll(); interlock.setController(false); }
+  if (conn.state !== "open") { touchpad.cancelAll(); interlock.setController(false, "not connected"); }
   if (conn.state === "refused") {
     say("This page's pairing token is no longer valid (the server restarted): scan the QR code again.");
   }
@@ -336,7 +336,7 @@ function renderStatus() {
   const open = conn.state === "open";
   const connection = {
     open: ["connected", "ok"],
-    connecting: ["connecting…", "wait"],
+    connecting: conn.retries > 0 ? ["disconnected: reconnecting…", "bad"] : ["connecting…", "wait"],
     closed: ["disconnected: reconnecting…", "bad"],
     refused: ["pairing token no longer valid: scan the QR code again", "bad"],
   }[conn.state] || [conn.state, "wait"];

@@ -21,7 +21,7 @@ const WORDS = {
   waiting: ["…", "engaging"],
   engaged: ["❚❚", "engaged"],
   dropped: ["!", "dropped: lift, press again"],
-  observer: ["👁", "watching only"],
+  observer: ["○", "watching only"],
 };
 
 export class InterlockButton extends EventTarget {
@@ -90,10 +90,12 @@ export class InterlockButton extends EventTarget {
     this.dispatchEvent(new CustomEvent("release"));
   }
 
-  /** This page holds the controller lease (true) or only watches (false). */
-  setController(controller) {
+  /** This page holds the controller lease (true) or not (false; `why` in words). */
+  setController(controller, why = "watching only") {
     this.controller = controller;
+    this.why = why;
     if (!controller) this.release();
+    this.button.dataset.look = "";
     this._show();
   }
 
@@ -135,7 +137,8 @@ export class InterlockButton extends EventTarget {
       b.dataset.state = state;
       b.disabled = look === "observer";
       b.setAttribute("aria-pressed", String(this.held !== null));
-      const [icon, text] = WORDS[look];
+      const [icon, words] = WORDS[look];
+      const text = look === "observer" && this.why ? this.why : words;
       b.querySelector(".icon").textContent = icon;
       b.querySelector(".text").textContent = text;
       b.title = look === "observer"

@@ -1,35 +1,44 @@
-// Paces viser's 3D view while it is embedded in the tablet page. The frame shares the page's
-// main thread, and a view drawn at full rate in software GL starved the page's touch handling
-// and its dead-man heartbeats (PROTOCOL.md, "The page"). Loaded first in viser's page (before
-// its scripts), this wraps requestAnimationFrame: callbacks run at most `window.mtrcPace.fps`
-// times per second (URL parameter `fps`, default 15), and not at all while
-// `window.mtrcPace.paused` is set (the tablet page sets both). The view alone in its own tab
-// runs as viser made it.
+// Lets the tablet page pause viser's 3D view while it is embedded. The frame shares the page's
+// main thread, and with software GL a frame of the view took 0.3 s and more of it, which
+// starved the page's touch handling and its dead-man heartbeats (PROTOCOL.md "The page").
+// Loaded first in viser's page (before its scripts), this wraps requestAnimationFrame: while
+// `window.mtrcPace.paused` is true (the tablet page sets it while the interlock is held),
+// animation-frame callbacks wait (those asked for before the pause too), and run on the first
+// frame after it turns false. Otherwise they run as the browser schedules them. The view alone in its own tab is not wrapped.
 (() => {
   if (window.parent === window) return;
-  const fps = Number(new URLSearchParams(location.search).get("fps")) || 15;
-  const pace = { fps, paused: false };
-  window.mtrcPace = pace;
   const nativeRaf = window.requestAnimationFrame.bind(window);
-  let queue = new Map();
+  const nativeCancel = window.cancelAnimationFrame.bind(window);
+  const waiting = new Map(); // negative ids: callbacks held while paused
   let nextId = 1;
-  let last = -Infinity;
-  let pending = false;
-  function pump(now) {
-    if (pace.paused || now - last < 1000 / pace.fps - 1) { nativeRaf(pump); return; }
-    pending = false;
-    last = now;
-    const due = queue;
-    queue = new Map();
-    for (const callback of due.values()) {
-      try { callback(now); } catch (error) { setTimeout(() => { throw error; }); }
-    }
-  }
-  window.requestAnimationFrame = (callback) => {
-    const id = nextId++;
-    queue.set(id, callback);
-    if (!pending) { pending = true; nativeRaf(pump); }
+  let paused = false;
+  const pace = {
+    get paused() { return paused; },
+    set paused(value) {
+      paused = Boolean(value);
+      if (paused || waiting.size === 0) return;
+      const due = [...waiting.values()];
+      waiting.clear();
+      nativeRaf((now) => {
+        for (const callback of due) {
+          try { callback(now); } catch (error) { setTimeout(() => { throw error; }); }
+        }
+      });
+    },
+  };
+  window.mtrcPace = pace;
+  const hold = (callback) => {
+    const id = -nextId++;
+    waiting.set(id, callback);
     return id;
   };
-  window.cancelAnimationFrame = (id) => { queue.delete(id); };
+  // A frame asked for before the pause does not draw either: its callback waits too.
+  window.requestAnimationFrame = (callback) => {
+    if (paused) return hold(callback);
+    return nativeRaf((now) => { if (paused) hold(callback); else callback(now); });
+  };
+  window.cancelAnimationFrame = (id) => {
+    if (id < 0) waiting.delete(id);
+    else nativeCancel(id);
+  };
 })();

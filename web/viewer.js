@@ -1,12 +1,12 @@
 // The 3D view panel: viser's client in an iframe of the same origin (`welcome.viewer_url`).
-// The frame shares this page's main thread, so its cost is kept below what would delay touches
-// and dead-man heartbeats (PROTOCOL.md "The page"): viewer-pace.js, loaded first in viser's
-// page, draws at most `fps` frames per second at pixel ratio `dpr`; under software GL (no GPU:
-// SwiftShader, llvmpipe) the view draws fewer, smaller frames and pauses while the interlock is
-// held. A hidden view costs nothing (the frame is unloaded).
+// The frame shares this page's main thread, so its cost must not delay touches and dead-man
+// heartbeats (PROTOCOL.md "The page"): under software GL (no GPU: SwiftShader, llvmpipe) the
+// view draws at pixel ratio 0.35 and pauses while the interlock is held (viewer-pace.js,
+// loaded first in viser's page); with a GPU it draws as viser does. A hidden view costs
+// nothing (the frame is unloaded).
 
-const GPU = { fps: 30, dpr: null, pauseWhileHeld: false };
-const SOFTWARE = { fps: 8, dpr: 0.35, pauseWhileHeld: true };
+const GPU = { dpr: null, pauseWhileHeld: false };
+const SOFTWARE = { dpr: 0.35, pauseWhileHeld: true };
 // viser's client switches to its phone layout below 576 px; a narrower panel shows it at
 // MIN_W px, scaled down.
 const MIN_W = 640;
@@ -63,9 +63,8 @@ export class ViewerPanel {
   }
 
   _src() {
-    const params = new URLSearchParams({ fps: String(this.cost.fps) });
-    if (this.cost.dpr) params.set("fixedDpr", String(this.cost.dpr));
-    return `${this.url}${this.url.includes("?") ? "&" : "?"}${params}`;
+    if (!this.cost.dpr) return this.url;
+    return `${this.url}${this.url.includes("?") ? "&" : "?"}fixedDpr=${this.cost.dpr}`;
   }
 
   _pace() {

@@ -65,6 +65,11 @@ def ik_detail(code: int, owner: str, max_jump_deg: float = 15.0) -> str | None:
             f"reaching {what} would swing an arm joint more than {max_jump_deg:g} degrees at "
             f"once: refused, {who} stays. Move in smaller steps, or press Home"
         )
+    if code == REJECTED_CHECK and arm:
+        return (
+            "the best answer for that palm target missed the arm's checks: the arm stays. "
+            "Move the target back towards the middle of the safe box"
+        )
     if code == REJECTED_CHECK:
         return (
             "the best fit for the fingertips was not good enough (too far off, the palm tilted "

@@ -700,6 +700,20 @@ class Runtime:
         target = self._arm.target
         return None if target is None else list(target.position)
 
+    def plane(self) -> list[list[float]] | None:
+        """The fingertip-mapping plane's corners [m, world] (where the touch area's corners
+        map, clockwise from top-left) on the fingertip screen, else None."""
+        if self._mode != "fingertips":
+            return None
+        screen = self._fingertips.screen
+        corners = (
+            (0.0, 0.0),
+            (screen.width, 0.0),
+            (screen.width, screen.height),
+            (0.0, screen.height),
+        )
+        return [list(self._fingertips.world(x, y)) for x, y in corners]
+
     def fingertips(self) -> list[dict[str, Any]]:
         """The fingertips of direct mapping as replay-output records."""
         return self._fingertips.records()
@@ -707,7 +721,9 @@ class Runtime:
     def state(self) -> dict[str, Any]:
         """PROTOCOL.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
         the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
-        ceiling (fractions of the axes' maximum speeds)."""
+        ceiling (fractions of the axes' maximum speeds); ``notice``: ``{n, detail}``, the
+        latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
+        [m]) for the 3D view."""
         snap = self.axes.snapshot()
         return {
             "type": "state",
@@ -725,6 +741,8 @@ class Runtime:
             "gestures": self.gestures(),
             "amplitudes": self.amplitudes(),
             "palm": self.palm(),
+            "palm_yaw": None if self._arm.target is None else self._arm.target.yaw,
+            "plane": self.plane(),
             "fingertips": self.fingertips(),
             "ik": self._ik_status,
             "notice": self._notices.record(),

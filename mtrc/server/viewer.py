@@ -1,5 +1,8 @@
 """The 3D view: viser shows the robot at its measured pose, a ghost of its targets, the palm
-target, the fingertip goals and the palm safe box (world frame, z up, metres).
+target (a frame: palm down, turned by its yaw), the fingertip goals, the fingertip-mapping
+plane and the palm safe box (world frame, z up, metres), so that target and actual can be
+compared at a glance. The camera starts in front of the safe box (where the operator stands,
+world -y), framing it and the hand; the table is drawn dark so the light hand stands out.
 
 The robot comes from the URDF (``description.urdf_text()``) through pinocchio: its visual
 shapes (boxes, cylinders, spheres) become three batched meshes whose instance poses are the
@@ -31,6 +34,7 @@ import trimesh
 import viser
 from scipy.spatial.transform import Rotation
 
+from mtrc.control.arm import palm_down_quaternion
 from mtrc.kinematics import description
 from mtrc.kinematics.model import RobotModel
 
@@ -44,6 +48,10 @@ GHOST_OPACITY: Final = 0.3
 PALM_TARGET_COLOR: Final = (230, 40, 40)
 FINGERTIP_COLORS: Final = ((240, 120, 20), (40, 160, 60), (40, 90, 220), (160, 60, 200), (0, 0, 0))
 SAFE_BOX_COLOR: Final = (30, 160, 60)
+TABLE_COLOR: Final = (34, 40, 50)
+"""The table and base plate (the URDF's fixed shapes): dark, for contrast with the hand."""
+PLANE_COLOR: Final = (40, 120, 230)
+PLANE_OPACITY: Final = 0.22
 MOVED_EPS: Final = 1e-6
 """A joint change below this [rad] is not redrawn."""
 
@@ -57,6 +65,10 @@ class Frame:
     target: tuple[float, ...] | None
     palm: Vec3 | None
     fingertips: tuple[Vec3, ...]
+    palm_yaw: float | None = None
+    """The palm target's yaw [rad] (about world z, from palm down), None if not known."""
+    plane: tuple[Vec3, Vec3, Vec3, Vec3] | None = None
+    """The fingertip-mapping plane's corners [m] (the touch area's corners), or None."""
 
 
 class _Shapes:
@@ -89,6 +101,17 @@ def _kind_and_scale(geometry: Any) -> tuple[str, Vec3] | None:
         r = float(geometry.radius)
         return "sphere", (r, r, r)
     return None
+
+
+def camera_for(box: Sequence[Sequence[float]]) -> tuple[Vec3, Vec3]:
+    """The camera's start (position, look-at) [m]: in front of the safe box (world -y, where
+    the operator stands), to the right and above, at a distance that frames the box and the
+    hand in it."""
+    (x0, x1), (y0, y1), (z0, z1) = box
+    centre = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (z0 + z1) / 2.0)
+    size = max(x1 - x0, y1 - y0, z1 - z0, 0.2)
+    position = (centre[0] + 0.15 * size, centre[1] - 1.85 * size, centre[2] + 0.9 * size)
+    return position, centre
 
 
 def safe_box_edges(box: Sequence[Sequence[float]]) -> FloatArray:
@@ -184,7 +207,7 @@ class RobotViewer:
         self.server: viser.ViserServer | None = None
         self._last_measured: FloatArray | None = None
         self._last_target: FloatArray | None = None
-        self._last_marks: tuple[Vec3 | None, tuple[Vec3, ...]] = (None, ())
+        self._last_marks: tuple[Vec3 | None, tuple[Vec3, ...], float | None] = (None, (), None)
         self.updates = 0
         """View updates applied so far (for tests and diagnostics)."""
 
@@ -274,10 +297,13 @@ class RobotViewer:
             self._show(self._ghost, True)
         else:
             self._show(self._ghost, False)
-        marks = (frame.palm, frame.fingertips)
+        marks = (frame.palm, frame.fingertips, frame.palm_yaw)
         if marks != self._last_marks:
-            self._marks(frame.palm, frame.fingertips)
+            self._marks(frame.palm, frame.fingertips, frame.palm_yaw)
             self._last_marks = marks
+            changed = True
+        if frame.plane != self._plane_corners:
+            self._show_plane(frame.plane)
             changed = True
         if changed:
             self.updates += 1
@@ -292,9 +318,11 @@ class RobotViewer:
     def _build_scene(self, server: viser.ViserServer) -> None:
         server.gui.configure_theme(show_logo=False, show_share_button=False)
         server.gui.main_panel.minimize()
-        server.initial_camera.position = (1.25, -2.35, 1.75)
-        server.initial_camera.look_at = (0.1, -0.6, 1.15)
+        position, look_at = camera_for(self._safe_box)
+        server.initial_camera.position = position
+        server.initial_camera.look_at = look_at
         server.scene.set_up_direction("+z")
+        server.scene.configure_default_lights(True, cast_shadow=False)  # shadows cost the most
         server.scene.add_grid("/floor", width=4.0, height=4.0, cell_size=0.25)
         meshes = _unit_meshes()
         home = np.array(
@@ -307,6 +335,8 @@ class RobotViewer:
         for kind, shapes in self.poser.kinds.items():
             mesh = meshes[kind]
             idx = shapes.indices
+            colors = shapes.colors.copy()
+            colors[[k for k, i in enumerate(idx) if i in self.poser.static]] = TABLE_COLOR
             self._robot[kind] = server.scene.add_batched_meshes_simple(
                 f"/robot/{kind}",
                 vertices=mesh.vertices,
@@ -314,7 +344,8 @@ class RobotViewer:
                 batched_wxyzs=wxyzs[idx],
                 batched_positions=positions[idx],
                 batched_scales=shapes.scales,
-                batched_colors=shapes.colors,
+                batched_colors=colors,
+                cast_shadow=False,
                 lod="off",
             )
             moving = [k for k, i in enumerate(idx) if i not in self.poser.static]
@@ -342,15 +373,22 @@ class RobotViewer:
             thickness=2.0,
             thickness_units="screen",
         )
-        self._palm = server.scene.add_icosphere(
-            "/goals/palm", radius=0.015, color=PALM_TARGET_COLOR, visible=False
+        self._palm = server.scene.add_frame(
+            "/goals/palm",
+            axes_length=0.06,
+            axes_radius=0.004,
+            origin_radius=0.012,
+            origin_color=PALM_TARGET_COLOR,
+            visible=False,
         )
         self._tips = [
             server.scene.add_icosphere(
-                f"/goals/fingertip_{i}", radius=0.01, color=color, visible=False
+                f"/goals/fingertip_{i}", radius=0.011, color=color, visible=False
             )
             for i, color in enumerate(FINGERTIP_COLORS)
         ]
+        self._plane: Any = None
+        self._plane_corners: tuple[Vec3, ...] | None = None
 
     def _pose(self, handles: dict[str, Any], q: FloatArray) -> None:
         positions, wxyzs = self.poser.poses(q)
@@ -371,9 +409,33 @@ class RobotViewer:
             if node.visible != visible:
                 node.visible = visible
 
-    def _marks(self, palm: Vec3 | None, tips: tuple[Vec3, ...]) -> None:
+    def _show_plane(self, corners: tuple[Vec3, ...] | None) -> None:
+        """The fingertip plane as a translucent quad (re-added when it moves: seldom)."""
+        assert self.server is not None
+        self._plane_corners = corners
+        if self._plane is not None:
+            self._plane.remove()
+            self._plane = None
+        if corners is None or not all(math.isfinite(v) for c in corners for v in c):
+            return
+        self._plane = self.server.scene.add_mesh_simple(
+            "/goals/plane",
+            vertices=np.array(corners, dtype=np.float32),
+            faces=np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32),
+            color=PLANE_COLOR,
+            opacity=PLANE_OPACITY,
+            side="double",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+
+    def _marks(self, palm: Vec3 | None, tips: tuple[Vec3, ...], yaw: float | None) -> None:
         if palm is not None and all(math.isfinite(v) for v in palm):
             self._palm.position = palm
+            x, y, z, w = palm_down_quaternion(
+                yaw if yaw is not None and math.isfinite(yaw) else 0.0
+            )
+            self._palm.wxyz = (w, x, y, z)
             self._palm.visible = True
         elif self._palm.visible:
             self._palm.visible = False
@@ -407,7 +469,15 @@ def frame_from(
 
     palm: Vec3 | None = None
     tips: list[Vec3] = []
+    yaw: float | None = None
+    plane: tuple[Vec3, Vec3, Vec3, Vec3] | None = None
     if state is not None:
+        raw_yaw = state.get("palm_yaw")
+        yaw = float(raw_yaw) if isinstance(raw_yaw, int | float) else None
+        raw_plane = state.get("plane")
+        if isinstance(raw_plane, list | tuple) and len(raw_plane) == 4:
+            c = [(float(p[0]), float(p[1]), float(p[2])) for p in raw_plane]
+            plane = (c[0], c[1], c[2], c[3])
         raw_palm = state.get("palm")
         if raw_palm is not None and len(raw_palm) == 3:
             palm = (float(raw_palm[0]), float(raw_palm[1]), float(raw_palm[2]))
@@ -420,4 +490,6 @@ def frame_from(
         target=None if target is None else pick(target),
         palm=palm,
         fingertips=tuple(tips),
+        palm_yaw=yaw,
+        plane=plane,
     )

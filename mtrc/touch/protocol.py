@@ -451,11 +451,21 @@ class JointsState(_ServerModel):
 
 
 class IkStatus(_ServerModel):
-    """The last IK answer: ``ms`` solver time."""
+    """The last IK answer: ``ms`` solver time; ``detail`` a sentence for a person (None on
+    success)."""
 
     ok: bool
     ms: float
     error_code: int
+    detail: str | None = None
+
+
+class Notice(_ServerModel):
+    """The latest notice for the operator (additive extension): ``n`` counts notices, so a
+    page shows each once; ``detail`` is the sentence (e.g. a target kept in the safe box)."""
+
+    n: int
+    detail: str
 
 
 class SpeedScaleState(_ServerModel):
@@ -487,6 +497,12 @@ class State(_ServerModel):
     ik: IkStatus | None
     speed_scale: SpeedScaleState
     """The live speed scale and its ceiling (additive extension of PROTOCOL.md)."""
+    notice: Notice | None = None
+    """The latest notice (additive extension)."""
+    palm_yaw: float | None = None
+    """The palm target's yaw [rad], None without a target (additive extension)."""
+    plane: list[tuple[float, float, float]] | None = None
+    """The fingertip plane's corners [m, world] on the fingertip screen (additive extension)."""
 
 
 class ErrorFrame(_ServerModel):

@@ -14,7 +14,14 @@ from typing import Any
 
 import pytest
 import uvicorn
-from playwright.sync_api import Browser, CDPSession, Page, ViewportSize, sync_playwright
+from playwright.sync_api import (
+    Browser,
+    CDPSession,
+    Locator,
+    Page,
+    ViewportSize,
+    sync_playwright,
+)
 
 from mtrc.config import load_settings
 from mtrc.server.app import create_app
@@ -139,7 +146,13 @@ class Tablet:
 
     def tap(self, testid: str, finger: int = 5) -> None:
         """A tap of ``finger`` on the element: down and up at its centre (other fingers stay)."""
-        x, y = self.center(testid)
+        self.tap_on(self.page.get_by_test_id(testid), finger)
+
+    def tap_on(self, locator: Locator, finger: int = 5) -> None:
+        """A tap of ``finger`` at the centre of ``locator``'s element."""
+        box = locator.bounding_box()
+        assert box is not None, locator
+        x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
         self.down(finger, x, y)
         self.page.wait_for_timeout(30)
         self.up(finger)

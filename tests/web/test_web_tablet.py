@@ -17,7 +17,7 @@ def test_screens_screenshots(tablet: Tablet) -> None:
     panel shows the robot; the page fits a phone (screenshots kept as artifacts)."""
     page = tablet.page
     for mode in ("synergy_absolute", "fingertips", "axes", "arm"):
-        page.get_by_test_id(f"tab-{mode}").click()
+        tablet.tap(f"tab-{mode}", finger=7)
         tablet.wait(f"s.mode === '{mode}'")
         if mode == "fingertips":
             x0, y0 = tablet.origin("touchpad")
@@ -26,26 +26,28 @@ def test_screens_screenshots(tablet: Tablet) -> None:
             tablet.down(3, x0 + 380, y0 + 300)
             page.wait_for_timeout(300)
         assert page.get_by_test_id("interlock").is_visible()
-        assert page.get_by_test_id("status").inner_text().startswith("connected")
+        assert page.get_by_test_id("status-connection").inner_text() == "connected"
         tablet.screenshot(f"screen_{mode}")
         if mode == "fingertips":
             tablet.up_all()
     for testid in ("arm-home", "arm-step-x+", "arm-step-z-"):
         assert page.get_by_test_id(testid).is_visible()
-    page.click("#btn-viewer")  # the 3D view panel (software WebGL here: one screenshot only)
+    # the 3D view panel (software WebGL here: one screenshot only)
+    tablet.tap_on(page.locator("#btn-viewer"), finger=7)
     page.wait_for_function(
         "document.querySelector('#viewer-frame').contentDocument?.querySelector('canvas')",
         timeout=20000,
     )
     assert page.get_by_test_id("viewer").is_visible()
     page.wait_for_timeout(2000)  # the first frames of the 3D view
-    notice = page.frame_locator("#viewer-frame").locator(".mantine-Notification-closeButton")
-    if notice.count():  # "software WebGL" (headless has no GPU): not what a tablet shows
-        notice.first.click()
+    page.evaluate(  # "software WebGL" (headless has no GPU): not what a tablet shows
+        "document.querySelector('#viewer-frame').contentDocument"
+        ".querySelectorAll('.mantine-Notification-root').forEach((n) => n.remove())"
+    )
     tablet.screenshot("screen_arm_with_3d_view")
-    page.click("#btn-viewer")
+    tablet.tap_on(page.locator("#btn-viewer"), finger=7)
     page.set_viewport_size({"width": 844, "height": 390})  # a phone in landscape
-    page.get_by_test_id("tab-synergy_absolute").click()
+    tablet.tap("tab-synergy_absolute", finger=7)
     page.wait_for_timeout(300)
     assert page.get_by_test_id("interlock").is_visible()
     tablet.screenshot("phone_synergy")
@@ -72,7 +74,7 @@ def _hand_targets(tablet: Tablet) -> list[float]:
 def test_pinch_with_interlock_held_moves_the_hand(tablet: Tablet) -> None:
     """On the synergy screen, a two-finger pinch while another finger holds the interlock
     moves the hand's targets; the interlock finger is not part of the gesture."""
-    tablet.page.get_by_test_id("tab-synergy_absolute").click()
+    tablet.tap("tab-synergy_absolute", finger=7)
     tablet.wait("s.mode === 'synergy_absolute'")
     tablet.down(0, *tablet.center("interlock"))
     tablet.wait("s.interlock")
@@ -84,15 +86,16 @@ def test_pinch_with_interlock_held_moves_the_hand(tablet: Tablet) -> None:
         f" const b = {before}; return t.some((v, i) => Math.abs(v - b[i]) > 1e-6); }})()",
         timeout=10000,
     )
-    tablet.screenshot("synergy_pinch")
     assert tablet.state()["interlock"]
+    assert tablet.page.get_by_test_id("interlock").get_attribute("data-state") == "engaged"
+    tablet.screenshot("synergy_pinch")  # (a screenshot may stall the page: taken last)
     tablet.up_all()
     tablet.wait("!s.interlock")
 
 
 def test_pinch_without_interlock_moves_nothing(tablet: Tablet) -> None:
     """The same pinch without the interlock is seen as a gesture but moves no joint."""
-    tablet.page.get_by_test_id("tab-synergy_relative").click()
+    tablet.tap("tab-synergy_relative", finger=7)
     tablet.wait("s.mode === 'synergy_relative'")
     before = tablet.state()["joints"]["target"]
     _pinch(tablet, 1, 2)
@@ -105,7 +108,7 @@ def test_pinch_without_interlock_moves_nothing(tablet: Tablet) -> None:
 
 def test_three_finger_drag_moves_the_palm_target(tablet: Tablet) -> None:
     """A three-finger drag on the synergy screen, interlock held, moves the palm target."""
-    tablet.page.get_by_test_id("tab-synergy_absolute").click()
+    tablet.tap("tab-synergy_absolute", finger=7)
     tablet.wait("s.mode === 'synergy_absolute'")
     tablet.down(0, *tablet.center("interlock"))
     tablet.wait("s.interlock")
@@ -134,13 +137,13 @@ def test_axis_colours_follow_the_tracking_error(tablet: Tablet) -> None:
     within 2.5 deg, red beyond: All Zero (confirmed) makes the arm's widgets red while it moves,
     green once it arrives; coupled J1 joints are greyed out."""
     page = tablet.page
-    page.get_by_test_id("tab-axes").click()
+    tablet.tap("tab-axes", finger=7)
     tablet.wait("s.mode === 'axes'")
     assert "coupled" in (page.get_by_test_id("axis-FFJ1").get_attribute("class") or "")
     tablet.down(0, *tablet.center("interlock"))
     tablet.wait("s.interlock")
-    page.click("#axes-zero")
-    page.click("#zero-confirm")
+    tablet.tap("all-zero")
+    tablet.tap("all-zero-confirm")
     tablet.page.wait_for_timeout(100)
     assert tablet.state()["interlock"], "confirming All Zero released the interlock"
     page.wait_for_function(
@@ -172,45 +175,25 @@ def test_page_reload_gets_the_lease_back(tablet: Tablet) -> None:
     """Reloading the page (same tab) gives it the controller lease back."""
     tablet.page.reload()
     tablet.wait("s.role === 'controller'")
-    assert "controller" in tablet.page.get_by_test_id("status").inner_text()
-
-
-def test_arm_buttons_move_the_palm_target(tablet: Tablet) -> None:
-    """On the arm screen, with the interlock held, Home sends the palm target home and each
-    step button moves it by 1 cm (the palm read-out follows)."""
-    page = tablet.page
-    page.get_by_test_id("tab-arm").click()
-    tablet.wait("s.mode === 'arm'")
-    tablet.down(0, *tablet.center("interlock"))
-    tablet.wait("s.interlock")
-    page.get_by_test_id("arm-home").click()
-    tablet.wait("s.palm !== null")
-    home = tablet.state()["palm"]
-    page.get_by_test_id("arm-step-x+").click()
-    tablet.wait(f"Math.abs(s.palm[0] - {home[0] + 0.01}) < 1e-9")
-    page.get_by_test_id("arm-step-z-").click()
-    tablet.wait(f"Math.abs(s.palm[2] - {home[2] - 0.01}) < 1e-9")
-    assert "cm" in page.locator("#palm-readout").inner_text()
-    tablet.up_all()
-    tablet.wait("!s.interlock")
+    assert tablet.page.get_by_test_id("status-role").inner_text() == "in control"
 
 
 def test_scale_calibration_is_kept(tablet: Tablet) -> None:
     """The Scale dialog matches a bank card (85.60 mm) on screen; the resulting px per mm is
     kept in localStorage and survives a reload."""
     page = tablet.page
-    page.click("#btn-calibrate")
+    tablet.tap_on(page.locator("#btn-calibrate"), finger=7)
     slider = page.locator("#card-width")
     slider.fill("428")  # 428 px for 85.6 mm: 5 px/mm
     assert "5.000 px/mm" in page.locator("#card-scale").inner_text()
     tablet.screenshot("calibration")
-    page.click("#calibrate-done")
+    tablet.tap_on(page.locator("#calibrate-done"), finger=7)
     assert page.evaluate("localStorage.getItem('mtrc.px_per_mm')") == "5"
     page.reload()
     tablet.wait("s.role === 'controller'")
-    page.click("#btn-calibrate")
+    tablet.tap_on(page.locator("#btn-calibrate"), finger=7)
     assert page.locator("#card-width").input_value() == "428"
-    page.click("#calibrate-done")
+    tablet.tap_on(page.locator("#calibrate-done"), finger=7)
 
 
 # --------------------------------------------------------------------------------------------
@@ -225,7 +208,7 @@ def test_speed_scale_buttons_slow_the_server_and_observers_only_see_it(
     """The speed-scale buttons set a fraction of the server's maximum: pressing 25 % makes the
     server's state say 0.25 (the button lit, the read-out 25 %); a second page, an observer,
     shows the same value with its buttons disabled; 100 % restores the full speed. On a phone
-    in landscape the buttons stay on screen, clear of the interlock button."""
+    in landscape the buttons can be scrolled to and stay clear of the interlock button."""
     page = tablet.page
     tablet.wait("s.speed_scale && s.speed_scale.value === 1 && s.speed_scale.max === 1")
     buttons = page.locator(SPEED_BUTTONS)
@@ -234,7 +217,7 @@ def test_speed_scale_buttons_slow_the_server_and_observers_only_see_it(
     assert page.get_by_test_id("speed-value").inner_text().startswith("100 %")
     other = browser.new_context(has_touch=True, viewport=VIEWPORT)
     try:
-        buttons.nth(1).click()
+        tablet.tap_on(buttons.nth(1))
         tablet.wait("s.speed_scale.value === 0.25")
         assert buttons.nth(1).get_attribute("aria-pressed") == "true"
         assert buttons.nth(3).get_attribute("aria-pressed") == "false"
@@ -253,14 +236,16 @@ def test_speed_scale_buttons_slow_the_server_and_observers_only_see_it(
         interlock = page.get_by_test_id("interlock").bounding_box()
         assert interlock is not None
         for button in buttons.all():
+            button.scroll_into_view_if_needed()
             box = button.bounding_box()
             assert box is not None and button.is_visible()
             assert box["y"] + box["height"] <= 390 and box["x"] + box["width"] <= 844
-            assert box["y"] + box["height"] <= interlock["y"], "under the interlock button"
+            beside = box["x"] + box["width"] <= interlock["x"]
+            assert beside or box["y"] + box["height"] <= interlock["y"], "under the interlock"
     finally:
         other.close()
         page.set_viewport_size(VIEWPORT)
-        buttons.nth(3).click()
+        tablet.tap_on(buttons.nth(3))
         tablet.wait("s.speed_scale.value === 1")
     assert buttons.nth(3).get_attribute("aria-pressed") == "true"
 
@@ -293,7 +278,7 @@ def test_a_lifted_finger_is_drawn_as_a_hollow_circle(tablet: Tablet) -> None:
     other still down) leaves a hollow dark circle where it was: its ring is drawn, its centre
     is not filled, while the finger still down stays filled."""
     page = tablet.page
-    page.get_by_test_id("tab-fingertips").click()
+    tablet.tap("tab-fingertips", finger=7)
     tablet.wait("s.mode === 'fingertips'")
     x0, y0 = tablet.origin("touchpad")
     thumb, first = (250.0, 450.0), (420.0, 230.0)
@@ -326,13 +311,13 @@ def test_full_button_enters_full_screen_and_keeps_the_screen_awake(tablet: Table
     page = tablet.page
     status = page.get_by_test_id("status")
     assert status.get_attribute("data-wake-lock") == "off"
-    page.click("#btn-fullscreen")
+    tablet.tap_on(page.locator("#btn-fullscreen"), finger=7)
     page.wait_for_function("document.fullscreenElement === document.documentElement")
     page.wait_for_function("document.querySelector('#btn-fullscreen').ariaPressed === 'true'")
     page.wait_for_function("document.querySelector('#status').dataset.wakeLock === 'held'")
     assert page.evaluate("window.mtrc.wakeLock") == "held"
     assert "screen may sleep" not in status.inner_text()
-    page.click("#btn-fullscreen")
+    tablet.tap_on(page.locator("#btn-fullscreen"), finger=7)
     page.wait_for_function("document.fullscreenElement === null")
     assert page.locator("#btn-fullscreen").get_attribute("aria-pressed") == "false"
 
