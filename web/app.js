@@ -317,6 +317,7 @@ conn.addEventListener("error", (e) => {
 });
 conn.addEventListener("status", () => {
   if (conn.state !== "open") { touchpad.cancelAll(); interlock.setController(false, "not connected"); }
+  else interlock.setController(conn.role === "controller", "watching only");
   if (conn.state === "refused") {
     say("This page's pairing token is no longer valid (the server restarted): scan the QR code again.");
   }

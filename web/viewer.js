@@ -36,8 +36,12 @@ export class ViewerPanel {
     this.url = null;
     this.known = false;
     this.isHeld = false;
-    this.cost = softwareGL() ? SOFTWARE : GPU;
-    this.shown = store.get("viewer", window.innerWidth > 820 ? "shown" : "hidden") === "shown";
+    const software = softwareGL();
+    this.cost = software ? SOFTWARE : GPU;
+    // Shown by default on wide screens with a GPU; under software GL its first load alone
+    // stalls the page for seconds, so there it waits for the 3D button.
+    const wide = window.innerWidth > 820 && !software;
+    this.shown = store.get("viewer", wide ? "shown" : "hidden") === "shown";
     new ResizeObserver(() => this._fit()).observe(panel);
     frame.addEventListener("load", () => this._pace());
     this._render();

@@ -32,20 +32,23 @@ def test_screens_screenshots(tablet: Tablet) -> None:
             tablet.up_all()
     for testid in ("arm-home", "arm-step-x+", "arm-step-z-"):
         assert page.get_by_test_id(testid).is_visible()
-    # the 3D view panel (software WebGL here: one screenshot only)
+    # the 3D view panel (software WebGL here: its first load stalls the page for seconds)
+    page.set_default_timeout(180000)
     tablet.tap_on(page.locator("#btn-viewer"), finger=7)
     page.wait_for_function(
-        "document.querySelector('#viewer-frame').contentDocument?.querySelector('canvas')",
-        timeout=20000,
+        "document.querySelector('#viewer-frame').contentDocument?.querySelector('canvas')"
     )
     assert page.get_by_test_id("viewer").is_visible()
-    page.wait_for_timeout(2000)  # the first frames of the 3D view
+    page.wait_for_timeout(8000)  # the first frames of the 3D view
+    tablet.wait("window.mtrc.connection === 'open' && s.role === 'controller'", 180000)
     page.evaluate(  # "software WebGL" (headless has no GPU): not what a tablet shows
         "document.querySelector('#viewer-frame').contentDocument"
         ".querySelectorAll('.mantine-Notification-root').forEach((n) => n.remove())"
     )
     tablet.screenshot("screen_arm_with_3d_view")
     tablet.tap_on(page.locator("#btn-viewer"), finger=7)
+    page.wait_for_function("document.querySelector('#viewer-frame').hidden")
+    page.set_default_timeout(30000)
     page.set_viewport_size({"width": 844, "height": 390})  # a phone in landscape
     tablet.tap("tab-synergy_absolute", finger=7)
     page.wait_for_timeout(300)
