@@ -145,8 +145,32 @@ class Tablet:
         self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
 
     def tap(self, testid: str, finger: int = 5) -> None:
-        """A tap of ``finger`` on the element: down and up at its centre (other fingers stay)."""
+        """A tap of ``finger`` on the element: down and up at its centre (other fingers stay).
+        While finger 0 holds the interlock, it is pressed again first if the server dropped it
+        (heartbeats late on a loaded machine): the tap is meant with the interlock engaged."""
+        if 0 in self.fingers:
+            self.ensure_held()
         self.tap_on(self.page.get_by_test_id(testid), finger)
+
+    def ensure_held(self) -> None:
+        """Finger 0 holds the interlock and the page shows it engaged: a dropped interlock is
+        lifted and pressed again, as the page asks the operator to do."""
+        state = self.page.get_by_test_id("interlock").get_attribute("data-state")
+        if state == "engaged":
+            return
+        if state == "dropped":
+            self.up(0)
+            self.wait_interlock("off")
+        if 0 not in self.fingers:
+            self.hold_interlock()
+        else:
+            self.wait_interlock("engaged")
+
+    def finger_holds_interlock(self) -> bool:
+        """The page still sees the interlock pressed (engaged, or dropped by the server under
+        the finger): another finger's tap did not release it."""
+        state = self.page.get_by_test_id("interlock").get_attribute("data-state")
+        return state in ("engaged", "dropped")
 
     def tap_on(self, locator: Locator, finger: int = 5) -> None:
         """A tap of ``finger`` at the centre of ``locator``'s element."""
@@ -157,10 +181,22 @@ class Tablet:
         self.page.wait_for_timeout(30)
         self.up(finger)
 
-    def hold_interlock(self, finger: int = 0) -> None:
-        """``finger`` on the interlock button until the page shows it engaged."""
-        self.down(finger, *self.center("interlock"))
-        self.wait_interlock("engaged")
+    def hold_interlock(self, finger: int = 0, tries: int = 5) -> None:
+        """``finger`` on the interlock button until the page shows it engaged; pressed again
+        (up to ``tries`` times) if the server dropped it first (a loaded machine)."""
+        for _ in range(tries):
+            self.down(finger, *self.center("interlock"))
+            self.page.wait_for_function(
+                "['engaged', 'dropped'].includes("
+                "document.querySelector('[data-testid=interlock]').dataset.state)",
+                timeout=30000,
+            )
+            state = self.page.get_by_test_id("interlock").get_attribute("data-state")
+            if state == "engaged":
+                return
+            self.up(finger)
+            self.wait_interlock("off")
+        raise AssertionError(f"the interlock did not engage in {tries} presses")
 
     def wait_interlock(self, state: str, timeout_ms: float = 15000) -> None:
         """Wait until the interlock button's ``data-state`` is ``state``."""

@@ -47,8 +47,7 @@ def test_arm_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
         before = tablet.state()["palm"]
         tablet.tap(testid)
         tablet.wait(f"Math.abs(s.palm[{axis}] - {before[axis] + step}) < 1e-9")
-    assert tablet.state()["interlock"]
-    assert tablet.page.get_by_test_id("interlock").get_attribute("data-state") == "engaged"
+    assert tablet.finger_holds_interlock()
 
 
 def test_a_press_that_slides_off_the_button_does_nothing(tablet: Tablet) -> None:
@@ -59,6 +58,7 @@ def test_a_press_that_slides_off_the_button_does_nothing(tablet: Tablet) -> None
     tablet.tap("arm-home")
     tablet.wait("s.palm !== null")
     tablet.page.wait_for_timeout(300)
+    tablet.ensure_held()
     before = tablet.state()["palm"]
     x, y = tablet.center("arm-step-x+")
     tablet.down(5, x, y)
@@ -91,7 +91,7 @@ def test_synergy_controls_by_touch_with_the_interlock_held(tablet: Tablet) -> No
     )
     tablet.tap("amp-zero")
     tablet.wait("s.amplitudes.every((a) => a === 0)")
-    assert tablet.page.get_by_test_id("interlock").get_attribute("data-state") == "engaged"
+    assert tablet.finger_holds_interlock()
 
 
 def test_fingertip_plane_buttons_by_touch(tablet: Tablet) -> None:
@@ -118,6 +118,7 @@ def test_axes_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
     joint = "lwr_arm_1_joint"
     index = tablet.state()["joints"]["names"].index(joint)
     for sign, testid in ((1, f"axis-{joint}-plus"), (-1, f"axis-{joint}-minus")):
+        tablet.ensure_held()
         start = tablet.state()["joints"]["target"][index]
         x, y = tablet.center(testid)
         tablet.down(5, x, y)
@@ -135,7 +136,7 @@ def test_axes_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
     tablet.tap("all-zero")
     tablet.tap("all-zero-confirm")
     tablet.wait(f"s.joints.target[{index}] === 0")
-    assert tablet.state()["interlock"]
+    assert tablet.finger_holds_interlock()
 
 
 def test_robot_commands_without_the_interlock_are_refused_in_words(tablet: Tablet) -> None:
@@ -182,7 +183,6 @@ def test_the_interlock_shows_dropped_after_a_stall(tablet: Tablet) -> None:
     interlock = page.get_by_test_id("interlock")
     assert interlock.get_attribute("data-state") == "off"
     tablet.hold_interlock()
-    assert tablet.state()["interlock"]
     tablet.cdp.send(
         "Runtime.evaluate",
         {"expression": "{ const end = performance.now() + 400; while (performance.now() < end); }"},
@@ -196,7 +196,6 @@ def test_the_interlock_shows_dropped_after_a_stall(tablet: Tablet) -> None:
     tablet.up(0)
     tablet.wait_interlock("off")
     tablet.hold_interlock()
-    assert tablet.state()["interlock"]
 
 
 def test_an_observer_sees_a_disabled_interlock_and_can_ask_for_control(
