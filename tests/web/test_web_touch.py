@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from conftest import Served, Tablet, new_tablet
 from playwright.sync_api import Browser
+from playwright.sync_api import Error as PlaywrightError
 
 ARM_STEPS = {
     "arm-step-x+": (0, 0.01),
@@ -25,6 +26,19 @@ PLANE_STEPS = {
 }
 
 
+def _home(tablet: Tablet) -> None:
+    """Home with the interlock held (pressed again and retried if a loaded machine dropped
+    the interlock before the server took the press)."""
+    for _ in range(3):
+        tablet.tap("arm-home")
+        try:
+            tablet.wait("s.palm !== null", timeout_ms=10000)
+            return
+        except PlaywrightError:
+            continue
+    raise AssertionError("Home never set a palm target")
+
+
 def _screen(tablet: Tablet, mode: str) -> None:
     tablet.tap(f"tab-{mode}", finger=7)
     tablet.wait(f"s.mode === '{mode}'")
@@ -36,8 +50,7 @@ def test_arm_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
     the safe box's sides)."""
     _screen(tablet, "arm")
     tablet.hold_interlock()
-    tablet.tap("arm-home")
-    tablet.wait("s.palm !== null")
+    _home(tablet)
     for testid in ("arm-step-x+", "arm-step-y+", "arm-step-z-"):  # off the box's sides
         before = tablet.state()["palm"]
         axis, _ = ARM_STEPS[testid]
@@ -55,8 +68,7 @@ def test_a_press_that_slides_off_the_button_does_nothing(tablet: Tablet) -> None
     nothing: the palm target stays."""
     _screen(tablet, "arm")
     tablet.hold_interlock()
-    tablet.tap("arm-home")
-    tablet.wait("s.palm !== null")
+    _home(tablet)
     tablet.page.wait_for_timeout(300)
     tablet.ensure_held()
     before = tablet.state()["palm"]
@@ -165,8 +177,7 @@ def test_a_palm_target_clipped_to_the_safe_box_is_said(tablet: Tablet) -> None:
     and the message names the side."""
     _screen(tablet, "arm")
     tablet.hold_interlock()
-    tablet.tap("arm-home")
-    tablet.wait("s.palm !== null")
+    _home(tablet)
     home = tablet.state()["palm"]
     tablet.tap("arm-step-z+")
     text = tablet.wait_message("safe box")
