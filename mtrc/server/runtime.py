@@ -97,6 +97,7 @@ from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
+from mtrc.server.notices import NOT_APPLIED, Notices, clip_detail, edge_detail, ik_detail
 from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
@@ -312,6 +313,7 @@ class Runtime:
         self._mode: str | None = None
         self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK()
         self._ik_status: dict[str, Any] | None = None
+        self._notices = Notices()
         self._rate_hz = float(settings.axes.rate_hz)
         self._t0: float | None = None
         self._ticks = 0
@@ -399,7 +401,9 @@ class Runtime:
                 control = self._arm if answer.job.owner == "arm" else self._fingertips
                 decision = control.judge(answer, self._robot_state())
                 if decision.status is not None:
-                    self._ik_status = decision.status
+                    code = int(decision.status.get("error_code", 0))  # type: ignore[call-overload]
+                    detail = ik_detail(code, answer.job.owner, self.settings.arm.max_jump_deg)
+                    self._ik_status = {**decision.status, "detail": detail}
                 if decision.targets is not None and self._accepting():
                     self.axes.set_targets(decision.targets)
                 if decision.job is not None:
@@ -578,6 +582,7 @@ class Runtime:
         if engaged:
             self.axes.set_interlock(True)
             self._last_beat = now
+            self._notices.end_run()
         else:
             self._halt()
 
@@ -589,6 +594,8 @@ class Runtime:
         moved = self._mode == "fingertips" and self._fingertips.feed(message.events)
         if moved and self._accepting():
             self._post(self._fingertips.new_goal(self._robot_state()))
+        elif moved and self.axes.initialized:
+            self._notices.post(NOT_APPLIED, repeat=False)
 
     def _apply_gestures(self, events: list[GestureEvent]) -> None:
         """Pass gesture events to the synergy screens' control; its targets reach the robot
@@ -603,6 +610,11 @@ class Runtime:
         self._apply_synergy(update)
         if update.palm is not None and self._accepting():
             self._post(self._arm.move_to(update.palm, state))
+            edge = edge_detail(update.palm.position, self._box, "the palm target")
+            if edge is not None:
+                self._notices.post(edge, repeat=False)
+        elif (update.palm is not None or update.hand is not None) and self.axes.initialized:
+            self._notices.post(NOT_APPLIED, repeat=False)
 
     def _apply_synergy(self, update: SynergyUpdate) -> None:
         if update.hand is not None and self._accepting():
@@ -634,14 +646,26 @@ class Runtime:
         if message.home:
             self._post(self._arm.go_home(state))
         elif message.step is not None:
+            start = self._arm.reference(state)
             self._post(self._arm.step(message.step, state))
+            target = self._arm.target
+            if start is not None and target is not None:
+                wanted = [a + float(d) for a, d in zip(start.position, message.step, strict=True)]
+                clipped = clip_detail(wanted, target.position, self._box, "the palm target")
+                if clipped is not None:
+                    self._notices.post(clipped)
 
     def _plane(self, offset: tuple[float, float, float]) -> None:
         """Move the fingertip plane [m] (clipped so the palm stays in the box); fingertips in
         use get a new goal."""
         self._require_accepting()
+        before = self._fingertips.base
         if self._fingertips.move_plane(offset) and self._mode == "fingertips":
             self._post(self._fingertips.new_goal(self._robot_state()))
+        wanted = [b + float(d) for b, d in zip(before, offset, strict=True)]
+        clipped = clip_detail(wanted, self._fingertips.base, None, "the fingertip plane")
+        if clipped is not None:
+            self._notices.post(clipped + " (the palm must stay inside the safe box)")
 
     def _set_speed_scale(self, value: float) -> None:
         """The live speed scale (a fraction of the axes' maximum speeds), at most the
@@ -693,6 +717,20 @@ class Runtime:
         target = self._arm.target
         return None if target is None else list(target.position)
 
+    def plane(self) -> list[list[float]] | None:
+        """The fingertip-mapping plane's corners [m, world] (where the touch area's corners
+        map, clockwise from top-left) on the fingertip screen, else None."""
+        if self._mode != "fingertips":
+            return None
+        screen = self._fingertips.screen
+        corners = (
+            (0.0, 0.0),
+            (screen.width, 0.0),
+            (screen.width, screen.height),
+            (0.0, screen.height),
+        )
+        return [list(self._fingertips.world(x, y)) for x, y in corners]
+
     def fingertips(self) -> list[dict[str, Any]]:
         """The fingertips of direct mapping as replay-output records."""
         return self._fingertips.records()
@@ -700,7 +738,9 @@ class Runtime:
     def state(self) -> dict[str, Any]:
         """PROTOCOL.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
         the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
-        ceiling (fractions of the axes' maximum speeds)."""
+        ceiling (fractions of the axes' maximum speeds); ``notice``: ``{n, detail}``, the
+        latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
+        [m]) for the 3D view."""
         snap = self.axes.snapshot()
         return {
             "type": "state",
@@ -718,8 +758,11 @@ class Runtime:
             "gestures": self.gestures(),
             "amplitudes": self.amplitudes(),
             "palm": self.palm(),
+            "palm_yaw": None if self._arm.target is None else self._arm.target.yaw,
+            "plane": self.plane(),
             "fingertips": self.fingertips(),
             "ik": self._ik_status,
+            "notice": self._notices.record(),
             "speed_scale": {
                 "value": self.axes.speed_scale,
                 "max": self.settings.axes.speed_scale,

@@ -14,7 +14,14 @@ from typing import Any
 
 import pytest
 import uvicorn
-from playwright.sync_api import Browser, CDPSession, Page, ViewportSize, sync_playwright
+from playwright.sync_api import (
+    Browser,
+    CDPSession,
+    Locator,
+    Page,
+    ViewportSize,
+    sync_playwright,
+)
 
 from mtrc.config import load_settings
 from mtrc.server.app import create_app
@@ -132,8 +139,86 @@ class Tablet:
         self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": [point]})
 
     def up_all(self) -> None:
+        if not self.fingers:
+            return
         self.fingers.clear()
         self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+
+    def tap(self, testid: str, finger: int = 5) -> None:
+        """A tap of ``finger`` on the element: down and up at its centre (other fingers stay).
+        While finger 0 holds the interlock, it is pressed again first if the server dropped it
+        (heartbeats late on a loaded machine): the tap is meant with the interlock engaged."""
+        if 0 in self.fingers:
+            self.ensure_held()
+        self.tap_on(self.page.get_by_test_id(testid), finger)
+
+    def ensure_held(self) -> None:
+        """Finger 0 holds the interlock and the page shows it engaged: a dropped interlock is
+        lifted and pressed again, as the page asks the operator to do."""
+        state = self.page.get_by_test_id("interlock").get_attribute("data-state")
+        if state == "engaged":
+            return
+        if state == "dropped":
+            self.up(0)
+            self.wait_interlock("off")
+        if 0 not in self.fingers:
+            self.hold_interlock()
+        else:
+            self.wait_interlock("engaged")
+
+    def finger_holds_interlock(self) -> bool:
+        """The page still sees the interlock pressed (engaged, or dropped by the server under
+        the finger): another finger's tap did not release it."""
+        state = self.page.get_by_test_id("interlock").get_attribute("data-state")
+        return state in ("engaged", "dropped")
+
+    def tap_on(self, locator: Locator, finger: int = 5) -> None:
+        """A tap of ``finger`` at the centre of ``locator``'s element."""
+        box = locator.bounding_box()
+        assert box is not None, locator
+        x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        self.down(finger, x, y)
+        self.page.wait_for_timeout(30)
+        self.up(finger)
+
+    def hold_interlock(self, finger: int = 0, tries: int = 5) -> None:
+        """``finger`` on the interlock button until the page shows it engaged; pressed again
+        (up to ``tries`` times) if the server dropped it first (a loaded machine)."""
+        for _ in range(tries):
+            self.down(finger, *self.center("interlock"))
+            self.page.wait_for_function(
+                "['engaged', 'dropped'].includes("
+                "document.querySelector('[data-testid=interlock]').dataset.state)",
+                timeout=30000,
+            )
+            state = self.page.get_by_test_id("interlock").get_attribute("data-state")
+            if state == "engaged":
+                return
+            self.up(finger)
+            self.wait_interlock("off")
+        raise AssertionError(f"the interlock did not engage in {tries} presses")
+
+    def wait_interlock(self, state: str, timeout_ms: float = 15000) -> None:
+        """Wait until the interlock button's ``data-state`` is ``state``."""
+        self.page.wait_for_function(
+            "(want) => document.querySelector('[data-testid=interlock]').dataset.state === want",
+            arg=state,
+            timeout=timeout_ms,
+        )
+
+    def message(self) -> str:
+        """The page's message line."""
+        return self.page.get_by_test_id("message").inner_text()
+
+    def wait_message(self, fragment: str, timeout_ms: float = 15000) -> str:
+        """Wait until the message line contains ``fragment`` (case-insensitive); its text."""
+        self.page.wait_for_function(
+            "(f) => document.querySelector('[data-testid=message]').textContent"
+            ".toLowerCase().includes(f)",
+            arg=fragment.lower(),
+            timeout=timeout_ms,
+        )
+        return self.message()
 
     def state(self) -> dict[str, Any]:
         state: dict[str, Any] = self.page.evaluate("window.mtrc.state")
@@ -169,7 +254,19 @@ def tablet(served: Served, browser: Browser) -> Iterator[Tablet]:
         yield tablet
         assert not errors, errors
     finally:
+        tablet.up_all()
         if page.evaluate("window.mtrc.role") == "controller":
-            page.click("#btn-control")  # give the lease up for the next test
+            tablet.tap("control")  # give the lease up for the next test
             page.wait_for_function("window.mtrc.role === 'observer'")
         context.close()
+
+
+def new_tablet(browser: Browser, url: str, viewport: ViewportSize = VIEWPORT) -> Tablet:
+    """Another touch page at ``url`` (its context closes with ``tablet.page.context``)."""
+    context = browser.new_context(has_touch=True, viewport=viewport)
+    context.add_init_script("localStorage.setItem('mtrc.viewer', 'hidden');")
+    page = context.new_page()
+    cdp = context.new_cdp_session(page)
+    cdp.send("Emulation.setTouchEmulationEnabled", {"enabled": True, "maxTouchPoints": 5})
+    page.goto(url)
+    return Tablet(page, cdp)
