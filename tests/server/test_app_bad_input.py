@@ -139,8 +139,10 @@ def test_flood_closes_the_socket_and_stops_the_robot(client: TestClient) -> None
             ws.send_text('{"type": "heartbeat", "t": 1}')
         assert talk.closed_with() == 1008
     with client.websocket_connect(ws_url()) as ws:
-        state = Talk(ws).fresh_state()
-    assert stopped(state)
+        talk = Talk(ws)
+        state = talk.fresh_state()
+        assert not state["interlock"]
+        assert stopped(talk.rests(state))
     assert client.get("/healthz").status_code == 200
 
 
@@ -155,7 +157,8 @@ def test_huge_frame_closes_the_socket(client: TestClient) -> None:
 
 def test_heartbeat_loss_stops_the_robot(client: TestClient) -> None:
     """When the controller's heartbeats stop (interlock still held), the robot stops within
-    the watchdog's 250 ms and the state's interlock reads false."""
+    the watchdog's 250 ms (the state's interlock reads false) and brakes to rest, holding the
+    targets it set at the stop."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -163,14 +166,15 @@ def test_heartbeat_loss_stops_the_robot(client: TestClient) -> None:
         talk.send({"type": "axis", "joint": "lwr_arm_3_joint", "velocity": 0.3})
         talk.hold_for(0.1)
         state = talk.state_where(lambda s: not s["interlock"])  # no more heartbeats
-        held = talk.state_where(lambda s: s["t"] > state["t"] + 200)
-    assert stopped(state)
+        rest = talk.rests(state)
+        held = talk.state_where(lambda s: s["t"] > rest["t"] + 200)
+    assert stopped(rest)
     assert targets(held) == targets(state)
 
 
 def test_socket_dropped_mid_gesture_stops_the_robot(client: TestClient) -> None:
     """A controller whose socket drops in the middle of a pinch, interlock held, stops the
-    robot at once; another page sees it stopped and can take over."""
+    robot at once (it brakes to rest); another page sees it stopped and can take over."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -190,8 +194,8 @@ def test_socket_dropped_mid_gesture_stops_the_robot(client: TestClient) -> None:
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         state = talk.fresh_state()
-        assert stopped(state)
-        assert state["gestures"] == []
+        assert not state["interlock"] and state["gestures"] == []
+        assert stopped(talk.rests(state))
         assert talk.control()["role"] == "controller"
 
 

@@ -91,6 +91,14 @@ class Talk:
                 return state
         raise AssertionError("no state satisfied the condition")
 
+    def rests(self, state: State) -> State:
+        """After a stop that ``state`` shows: the first state in which the robot has braked to
+        rest (PROTOCOL.md "Stopping", within 2 s); its targets are ``state``'s, fixed at the
+        stop."""
+        rest = self.state_where(lambda s: s["joints"]["target"] == s["joints"]["current_target"])
+        assert targets(rest) == targets(state), "the targets changed while braking"
+        return rest
+
     def fresh_state(self) -> State:
         """A state that reflects everything sent so far (it echoes a new heartbeat)."""
         beat = self.send({"type": "heartbeat"})

@@ -157,8 +157,9 @@ def test_axis_moves_one_joint_and_zero_velocity_stops_it(client: TestClient) -> 
     assert all(first[n] == start[n] for n in start if n != joint)
 
 
-def test_stop_copies_measured_into_targets(client: TestClient) -> None:
-    """`stop` ends a move: every current target equals its target at once."""
+def test_stop_brakes_a_move_to_rest(client: TestClient) -> None:
+    """`stop` ends a move: the targets become where the robot comes to rest, at once, and
+    every current target gets there (PROTOCOL.md "Stopping")."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -167,7 +168,8 @@ def test_stop_copies_measured_into_targets(client: TestClient) -> None:
         talk.hold_for(0.15)
         talk.send({"type": "stop"})
         state = talk.fresh_state()
-    joints = state["joints"]
+        rest = talk.rests(state)
+    joints = rest["joints"]
     assert joints["target"] == joints["current_target"]
 
 
@@ -207,7 +209,8 @@ def test_moves_without_the_interlock_are_refused(client: TestClient) -> None:
 
 
 def test_interlock_release_stops_the_robot(client: TestClient) -> None:
-    """Releasing the interlock stops a move at once and the state's interlock reads false."""
+    """Releasing the interlock stops a move at once (the robot brakes to rest and holds) and
+    the state's interlock reads false."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -216,9 +219,10 @@ def test_interlock_release_stops_the_robot(client: TestClient) -> None:
         talk.hold_for(0.1)
         talk.send({"type": "interlock", "engaged": False})
         state = talk.fresh_state()
+        rest = talk.rests(state)
         talk.hold_for(0.1)
         later = talk.fresh_state()
-    assert stopped(state)
+    assert stopped(rest)
     assert targets(later) == targets(state)
 
 
