@@ -459,7 +459,7 @@ def test_fingertips_follow_the_fingers(page: Page, model: RobotModel) -> None:
     page.send("mode", mode="fingertips")
     page.engage()
     page.pointers((1, "down", 400.0, 900.0), (2, "down", 620.0, 300.0))
-    page.wait(6.0)
+    page.wait(15.0)  # the arm approaches in 2 cm legs, each from rest
     tips = page.runtime.state()["fingertips"]
     assert [t["link"] for t in tips] == ["thtip", "fftip"]
     q = model.q_from_dict(page.joints("measured"))
