@@ -351,7 +351,8 @@ def test_the_arm_gets_commands_within_its_velocity_and_acceleration_limits(
         axes.set_interlock(True)
         joint = ARM_JOINTS.index("lwr_arm_5_joint")
         axes.start_moving("lwr_arm_5_joint", 10.0)  # clipped to the joint's maximum speed
-        driver.run_until(lambda: False, timeout=1.0)
+        speed = axes.commanded_velocity
+        assert driver.run_until(lambda: speed()["lwr_arm_5_joint"] >= 0.45)  # 0.9 s of ticks
         moving = len(krc.positions(FriState.CMD))
         axes.stop()
         assert driver.run_until(lambda: not axes.braking)

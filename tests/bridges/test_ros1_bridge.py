@@ -235,7 +235,8 @@ def test_the_arm_gets_goals_within_its_velocity_acceleration_and_jerk_limits(
     assert driver.run_until(lambda: axes.status == "ok")
     axes.set_interlock(True)
     axes.start_moving("lwr_arm_5_joint", -10.0)  # clipped to the joint's maximum speed
-    driver.run_until(lambda: False, timeout=1.0)
+    speed = axes.commanded_velocity
+    assert driver.run_until(lambda: speed()["lwr_arm_5_joint"] <= -0.45)  # 0.9 s of ticks
     axes.stop()
     assert driver.run_until(lambda: not axes.braking)
     driver.run_until(lambda: False, timeout=0.3)
