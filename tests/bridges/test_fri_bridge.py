@@ -221,7 +221,7 @@ def test_quality_below_ok_stops_commanding_and_the_arm_reads_lost(
         assert driver.run_until(lambda: axes.status == "ok")
         axes.set_interlock(True)
         axes.set_targets({"lwr_arm_0_joint": 2.0})
-        assert driver.run_until(lambda: krc.commanded[0] > 0.4)
+        assert driver.run_until(lambda: krc.commanded[0] > 0.2)  # moving (0.5 rad/s^2)
         krc.quality = FriQuality.BAD
         assert driver.run_until(lambda: axes.status == "lost", timeout=2.0)
         assert bridge.problem is not None and "quality BAD" in bridge.problem
