@@ -221,7 +221,7 @@ def test_quality_below_ok_stops_commanding_and_the_arm_reads_lost(
         assert driver.run_until(lambda: axes.status == "ok")
         axes.set_interlock(True)
         axes.set_targets({"lwr_arm_0_joint": 2.0})
-        assert driver.run_until(lambda: krc.commanded[0] > 0.4)
+        assert driver.run_until(lambda: krc.commanded[0] > 0.2)  # moving (0.5 rad/s^2)
         krc.quality = FriQuality.BAD
         assert driver.run_until(lambda: axes.status == "lost", timeout=2.0)
         assert bridge.problem is not None and "quality BAD" in bridge.problem
@@ -351,7 +351,8 @@ def test_the_arm_gets_commands_within_its_velocity_and_acceleration_limits(
         axes.set_interlock(True)
         joint = ARM_JOINTS.index("lwr_arm_5_joint")
         axes.start_moving("lwr_arm_5_joint", 10.0)  # clipped to the joint's maximum speed
-        driver.run_until(lambda: False, timeout=1.0)
+        speed = axes.commanded_velocity
+        assert driver.run_until(lambda: speed()["lwr_arm_5_joint"] >= 0.45)  # 0.9 s of ticks
         moving = len(krc.positions(FriState.CMD))
         axes.stop()
         assert driver.run_until(lambda: not axes.braking)
