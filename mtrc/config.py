@@ -27,8 +27,9 @@ from mtrc.bridge_settings import (
     Ros2BridgeSettings,
 )
 from mtrc.errors import ConfigError
+from mtrc.scene_settings import SceneSettings
 
-BackendName = Literal["sim", "ros1", "ros2", "fri", "can"]
+BackendName = Literal["sim", "mujoco", "ros1", "ros2", "fri", "can"]
 
 SEED_SAFE_BOX: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
     (-0.2, 0.4),
@@ -191,6 +192,7 @@ class Settings(BaseSettings):
     ros2: Ros2BridgeSettings = Ros2BridgeSettings()
     fri: FriBridgeSettings = FriBridgeSettings()
     can: CanBridgeSettings = CanBridgeSettings()
+    scene: SceneSettings = SceneSettings()
 
     @classmethod
     def settings_customise_sources(
