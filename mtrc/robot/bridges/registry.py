@@ -5,8 +5,9 @@
 asked for; the bridge imports its middleware when it is created, so a missing middleware fails
 at start-up with one line (``BridgeUnavailableError``) and the default install needs none.
 
-``"sim"`` returns None: the simulated robot needs the initial pose, noise seed and rate that
-only the composition root (the Runtime) has, so it builds ``SimulatedRobot`` itself.
+``"sim"`` and ``"mujoco"`` return None: the simulated robot and the physics backend need the
+initial pose, noise seed, scene and rate that only the composition root (the Runtime) has, so
+it builds ``SimulatedRobot`` and ``MujocoRobot`` itself.
 
 Composition: call ``create_backend`` once per backend name, with the joints of every group that
 runs on it (``group_backends`` groups them). The ROS 1 bridge has to share one rospy node per
@@ -28,7 +29,7 @@ from mtrc.robot.bridges.common import UnknownBackendError
 
 __all__ = ["BACKENDS", "create_backend", "group_backends"]
 
-BACKENDS: Final = ("sim", "ros1", "ros2", "fri", "can")
+BACKENDS: Final = ("sim", "mujoco", "ros1", "ros2", "fri", "can")
 """Every backend name ``--backend`` and ``robot.backend`` accept."""
 
 _CLASSES: Final = {
@@ -54,14 +55,14 @@ def create_backend(
         clock: the Runtime's clock.
 
     Returns:
-        The bridge, or None for ``"sim"`` (the composition root builds the simulator).
+        The bridge, or None for ``"sim"`` and ``"mujoco"`` (the composition root builds them).
 
     Raises:
         UnknownBackendError: ``name`` is no backend.
         BridgeUnavailableError: the bridge's middleware is not installed.
         ConfigError: the section is of the wrong kind or the joints do not suit the bridge.
     """
-    if name == "sim":
+    if name in ("sim", "mujoco"):
         return None
     entry = _CLASSES.get(name)
     if entry is None:
