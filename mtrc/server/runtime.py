@@ -75,7 +75,7 @@ from typing import Any, Final
 
 import mtrc
 from mtrc.bridge_settings import BridgeSettings
-from mtrc.clock import Clock
+from mtrc.clock import Clock, VirtualClock
 from mtrc.config import Settings
 from mtrc.control.arm import CartesianArm, IKJob, RobotState
 from mtrc.control.fingertips import FingertipControl
@@ -94,6 +94,7 @@ from mtrc.names import ARM_JOINTS
 from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
 from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
+from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
 from mtrc.server.wire import json_safe
@@ -113,6 +114,7 @@ from mtrc.touch.protocol import (
     ModeMessage,
     Plane,
     Pointers,
+    SceneReset,
     SpeedScale,
     Stop,
     SynergyMessage,
@@ -126,6 +128,7 @@ __all__ = [
     "axis_specs",
     "create_backends",
     "default_synergy_directory",
+    "physics_robot",
     "simulated_robot",
 ]
 
@@ -189,6 +192,24 @@ def simulated_robot(
     return SimulatedRobot(specs, initial=initial, clock=clock, seed=seed)
 
 
+def physics_robot(
+    settings: Settings, model: RobotModel, clock: Clock, groups: tuple[str, ...] = GROUPS
+) -> MujocoRobot:
+    """The MuJoCo physics backend for ``groups``, the robot at the home pose among the
+    ``[scene]`` objects, sampling at 100 Hz on ``clock``; on a virtual clock (replay, tests)
+    its ``poll`` waits for the physics, so every poll's samples are fixed."""
+    specs = [spec for spec in axis_specs(model) if spec.group in groups]
+    label = "mujoco" if len(groups) != 1 else f"mujoco:{groups[0]}"
+    return MujocoRobot(
+        specs,
+        initial=HOME_POSE,
+        clock=clock,
+        scene=settings.scene,
+        wait=isinstance(clock, VirtualClock),
+        name=label,
+    )
+
+
 def create_backends(settings: Settings, model: RobotModel, clock: Clock) -> list[RobotBackend]:
     """The backends of ``settings.robot``, one per backend name, each driving the joints of the
     groups set to it (arm and hand may sit on different backends, e.g. the arm on ``fri`` and
@@ -215,6 +236,9 @@ def create_backends(settings: Settings, model: RobotModel, clock: Clock) -> list
     for name, groups in plan.items():
         if name == "sim":
             backends.append(simulated_robot(model, clock, groups=groups))
+            continue
+        if name == "mujoco":
+            backends.append(physics_robot(settings, model, clock, groups=groups))
             continue
         mine = [spec for spec in specs if spec.group in groups]
         bridge = create_backend(name, mine, sections.get(name), clock)
@@ -532,6 +556,8 @@ class Runtime:
             self._plane(message.offset)
         elif isinstance(message, SpeedScale):
             self._set_speed_scale(message.value)
+        elif isinstance(message, SceneReset):
+            self._scene_reset()
 
     def _hello(self, message: Hello, now: float) -> None:
         """A new touch geometry: gestures start over on it."""
@@ -639,6 +665,23 @@ class Runtime:
             )
         self.axes.set_speed_scale(value)
 
+    def _physics(self) -> MujocoRobot | None:
+        """The physics backend, if one drives a group."""
+        return next((b for b in self.backends if isinstance(b, MujocoRobot)), None)
+
+    def _scene_reset(self) -> None:
+        """Put the physics scene's objects back (the robot is not moved; allowed with the
+        interlock released); refused without a physics backend."""
+        physics = self._physics()
+        if physics is None:
+            names = ", ".join(b.name for b in self.backends)
+            raise RefusedError(
+                f"there is no scene to reset: the robot runs on {names}, "
+                "not on the mujoco physics backend",
+                backends=names,
+            )
+        physics.reset_scene()
+
     def _require_synergies(self) -> None:
         if self._synergy_problem is not None:
             raise RefusedError(self._synergy_problem)
@@ -707,6 +750,7 @@ class Runtime:
                 "value": self.axes.speed_scale,
                 "max": self.settings.axes.speed_scale,
             },
+            "scene": None if (physics := self._physics()) is None else physics.scene_state(),
         }
 
     def welcome(self) -> dict[str, Any]:
