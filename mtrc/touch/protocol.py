@@ -344,6 +344,13 @@ class SpeedScale(ClientMessageBase):
     """The new speed scale, a fraction of every axis's maximum speed (0 < s <= 1)."""
 
 
+class SceneReset(ClientMessageBase):
+    """Put the physics backend's objects back where the scene starts them (refused on other
+    backends)."""
+
+    type: Literal["scene_reset"] = "scene_reset"
+
+
 ClientMessage: TypeAlias = Annotated[
     Hello
     | Control
@@ -358,7 +365,8 @@ ClientMessage: TypeAlias = Annotated[
     | AllZero
     | Arm
     | Plane
-    | SpeedScale,
+    | SpeedScale
+    | SceneReset,
     Field(discriminator="type"),
 ]
 """Any client message, discriminated on ``type``."""
@@ -380,10 +388,11 @@ CLIENT_MESSAGE_TYPES: Final[dict[str, type[ClientMessageBase]]] = {
         Arm,
         Plane,
         SpeedScale,
+        SceneReset,
     )
 }
 """Each client message ``type`` and its model, in PROTOCOL.md's order (then the additive
-extensions: ``speed_scale``)."""
+extensions: ``speed_scale``, then ``scene_reset``)."""
 
 CLIENT_MESSAGE_ADAPTER: Final[TypeAdapter[ClientMessage]] = TypeAdapter(ClientMessage)
 
@@ -466,6 +475,22 @@ class SpeedScaleState(_ServerModel):
     max: float
 
 
+class SceneObjectState(_ServerModel):
+    """One object of the physics scene: world position [m], quaternion ``[x, y, z, w]``."""
+
+    name: str
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    on_table: bool
+
+
+class SceneState(_ServerModel):
+    """``state.scene``: the objects, and a sentence naming those that fell off the table."""
+
+    objects: list[SceneObjectState]
+    detail: str | None
+
+
 class State(_ServerModel):
     """The server's periodic state (<= 30 Hz)."""
 
@@ -487,6 +512,8 @@ class State(_ServerModel):
     ik: IkStatus | None
     speed_scale: SpeedScaleState
     """The live speed scale and its ceiling (additive extension of PROTOCOL.md)."""
+    scene: SceneState | None = None
+    """The physics backend's objects; None on other backends."""
 
 
 class ErrorFrame(_ServerModel):

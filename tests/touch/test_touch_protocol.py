@@ -61,6 +61,7 @@ VALID: dict[str, dict[str, Any]] = {
     "arm": {"type": "arm", "t": 11, "step": [0.01, 0, -0.01]},
     "plane": {"type": "plane", "t": 12, "offset": [0, 0.05, 0]},
     "speed_scale": {"type": "speed_scale", "t": 13, "value": 0.25},
+    "scene_reset": {"type": "scene_reset", "t": 14},
 }
 
 
