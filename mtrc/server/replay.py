@@ -1,7 +1,8 @@
 """``mtrc replay``: a touch log through the Runtime, headless and deterministic (PROTOCOL.md
 "Touch log", "Replay output").
 
-The Runtime runs with the simulated robot, a ``VirtualClock`` and IK solved synchronously when a
+The Runtime runs with the simulated robot (or, where the config says ``mujoco``, the physics
+backend, whose records add ``scene``), a ``VirtualClock`` and IK solved synchronously when a
 goal is posted, so the same log gives the same output, bit for bit on one installation (the
 solver's answers depend on the request alone; the simulated robot's noise is seeded).
 
@@ -31,7 +32,10 @@ from mtrc.clock import VirtualClock
 from mtrc.config import Settings
 from mtrc.errors import BadMessageError, MtrcError
 from mtrc.kinematics.model import RobotModel
-from mtrc.server.runtime import Runtime, simulated_robot
+from mtrc.robot.axes import GROUPS
+from mtrc.robot.backend import RobotBackend
+from mtrc.robot.bridges.registry import group_backends
+from mtrc.server.runtime import Runtime, physics_robot, simulated_robot
 from mtrc.server.wire import json_safe
 from mtrc.touch.log import LogEntry, read_touch_log
 
@@ -59,10 +63,28 @@ def read_entries(path: Path) -> list[LogEntry]:
         raise BadMessageError(f"cannot read {path}: {error.strerror}", path=str(path)) from None
 
 
+def replay_backends(
+    settings: Settings, model: RobotModel, clock: VirtualClock
+) -> list[RobotBackend]:
+    """The physics backend for the groups the config puts on ``mujoco``, the simulated robot
+    for the others (a replay never reaches a real robot)."""
+    physics = group_backends(settings.robot.backend_for).get("mujoco", ())
+    others = tuple(group for group in GROUPS if group not in physics)
+    backends: list[RobotBackend] = []
+    if physics:
+        backends.append(physics_robot(settings, model, clock, groups=physics))
+    if others:
+        backends.append(simulated_robot(model, clock, groups=others))
+    return backends
+
+
 def record(runtime: Runtime, entry: LogEntry) -> dict[str, Any]:
-    """The replay-output record of ``entry`` after it was handled."""
+    """The replay-output record of ``entry`` after it was handled; with the physics backend
+    also ``scene``, the objects' poses (``state.scene``)."""
     assert entry.message is not None
     snap = runtime.axes.snapshot()
+    scene = runtime.state()["scene"]
+    extra = {} if scene is None else {"scene": scene}
     return {
         "in": entry.index,
         "t": entry.time_ms,
@@ -76,6 +98,7 @@ def record(runtime: Runtime, entry: LogEntry) -> dict[str, Any]:
         "targets": json_safe(snap.as_dict("target")),
         "current_targets": json_safe(snap.as_dict("current_target")),
         "measured": json_safe(snap.as_dict("measured")),
+        **extra,
     }
 
 
@@ -95,7 +118,7 @@ def replay_records(
         clock,
         ik_inline=True,
         model=model,
-        backends=[simulated_robot(model, clock)],
+        backends=replay_backends(settings, model, clock),
     )
     runtime.start()
     try:
