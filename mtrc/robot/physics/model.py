@@ -8,8 +8,7 @@ and inertias are the URDF's. Links joined by fixed joints are fused (MuJoCo's de
 
 Drives (``DRIVES``: the numbers and why): every arm joint and every hand joint but the coupled
 J1 has a position actuator, force = kp (command - q) - kv dq/dt, clipped to the joint's force
-limit, with kv for critical damping (damping ratio 1 at the home pose's inertia: MuJoCo's
-``dampratio``). Each joint has an armature, the reflected inertia of its motor and gear. The
+limit, with kv for critical damping (damping ratio 1 at the home pose's inertia). Each joint has an armature, the reflected inertia of its motor and gear. The
 robot's own controllers carry its weight (KUKA's gravity model with the hand as the load, the
 Shadow hand's position loops), modelled by MuJoCo's gravity compensation of every robot body.
 
@@ -163,6 +162,7 @@ def build_model(scene: SceneSettings, timestep: float = TIMESTEP_S) -> PhysicsMo
     _plate(spec, scene)
     starts = [_add_object(spec, obj, scene.table_z) for obj in scene.objects]
     model = spec.compile()
+    _critically_damped(model, description.HOME_POSE)
     joint_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in ALL_JOINTS]
     actuators = {
         mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i): i for i in range(model.nu)
@@ -221,9 +221,31 @@ def _position_actuator(
     spec: mujoco.MjSpec, name: str, drive: Drive, transmission: mujoco.mjtTrn, target: str
 ) -> None:
     actuator = spec.add_actuator(name=name, target=target, trntype=transmission)
-    actuator.set_to_position(kp=drive.kp, dampratio=1.0)
+    actuator.set_to_position(kp=drive.kp)  # kv: _critically_damped
     actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     actuator.forcerange = [-drive.force, drive.force]
+
+
+def _critically_damped(model: mujoco.MjModel, pose: dict[str, float]) -> None:
+    """Set every position actuator's kv for damping ratio 1 at ``pose`` [rad]:
+    kv = 2 sqrt(kp m), m = g M g^T the inertia its transmission moves there (g its moment
+    arms, M the joint-space inertia with the armatures), as the other joints are held by their
+    own drives; so a joint settles on its command without overshoot."""
+    data = mujoco.MjData(model)
+    for joint, value in pose.items():
+        address = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)]
+        data.qpos[address] = value
+    mujoco.mj_forward(model, data)
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    moments = np.zeros((model.nu, model.nv))
+    mujoco.mju_sparse2dense(
+        moments, data.actuator_moment, data.moment_rownnz, data.moment_rowadr, data.moment_colind
+    )
+    for i in range(model.nu):
+        mass = float(moments[i] @ inertia @ moments[i])
+        kp = float(model.actuator_gainprm[i, 0])
+        model.actuator_biasprm[i, 2] = -2.0 * math.sqrt(kp * mass)
 
 
 def _plate(spec: mujoco.MjSpec, scene: SceneSettings) -> None:
