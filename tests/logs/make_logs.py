@@ -377,6 +377,20 @@ def speed_scale() -> Session:
     return s
 
 
+def physics_reset() -> Session:
+    """On the physics backend (``physics_reset.toml``): the palm goes down 5 cm in 1 cm
+    tele-op steps above the objects, the scene is reset (the objects stay where they rest),
+    the palm goes home; the records carry the objects' poses (``scene``)."""
+    s = Session(ANDROID, config="physics_reset.toml")
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    for _ in range(5):
+        s.send("arm", step=[0, 0, -0.01]).wait(250)
+    s.send("scene_reset").wait(300)
+    s.send("arm", home=True).wait(600)
+    s.interlock(False).wait(50).send("scene_reset").wait(50)
+    return s
+
+
 def malformed() -> Session:
     """A log whose line 4 is a pointers frame with a string coordinate."""
     s = Session(SEED_TABLET)
@@ -399,6 +413,7 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "arm_teleop": arm_teleop,
     "plane_fingertips": plane_fingertips,
     "speed_scale": speed_scale,
+    "physics_reset": physics_reset,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})

@@ -129,8 +129,9 @@ def test_replay_reproduces_the_golden_output(log: Path, outputs: dict[str, list[
 
 
 def test_records_follow_the_protocol(outputs: dict[str, list[Record]]) -> None:
-    """Every record has PROTOCOL.md's fields, every joint in targets, current targets and
-    measured values, and counts the log's lines (``invalid`` lines included, header not)."""
+    """Every record has PROTOCOL.md's fields (and ``scene`` on the physics backend), every
+    joint in targets, current targets and measured values, and counts the log's lines
+    (``invalid`` lines included, header not)."""
     fields = [
         "in", "t", "type", "mode", "interlock", "gestures", "amplitudes", "palm", "fingertips",
         "targets", "current_targets", "measured",
@@ -140,8 +141,9 @@ def test_records_follow_the_protocol(outputs: dict[str, list[Record]]) -> None:
         assert [r["in"] for r in records] == [
             i for i, line in enumerate(lines) if line["type"] != "invalid"
         ]
+        physics = load_settings(config_for(HERE / f"{name}.jsonl")).robot.backend == "mujoco"
         for r in records:
-            assert list(r) == fields
+            assert list(r) == ([*fields, "scene"] if physics else fields)
             for field in ("targets", "current_targets", "measured"):
                 assert list(r[field]) == list(ALL_JOINTS)
 
@@ -439,3 +441,23 @@ def test_cli_replay_writes_the_golden(tmp_path: Path) -> None:
     assert len(produced) == len(golden)
     for a, b in zip(produced, golden, strict=True):
         _same(a, b, f"all_zero in={b['in']}")
+
+
+def test_physics_palm_goes_down_over_the_resting_objects(
+    outputs: dict[str, list[Record]], model: RobotModel
+) -> None:
+    """On the physics backend: five 1 cm steps take the measured palm 5 cm down, the objects
+    rest on the table all along (a reset changes nothing there), home brings the palm back."""
+    records = outputs["physics_reset"]
+    steps = _by_type(records, "arm")
+    z = [_palm(model, r, "measured")[0][2] for r in records]
+    assert min(z) == pytest.approx(1.17 - 0.05, abs=0.005)
+    assert z[-1] == pytest.approx(1.17, abs=0.005)
+    assert len(steps) == 6
+    start = records[0]["scene"]["objects"]
+    assert len(start) == 5
+    for r in records:
+        for a, b in zip(r["scene"]["objects"], start, strict=True):
+            assert a["on_table"]
+            assert math.dist(a["position"], b["position"]) < 0.001, (r["in"], a["name"])
+    assert len(_by_type(records, "scene_reset")) == 2
