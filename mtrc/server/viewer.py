@@ -1,5 +1,6 @@
 """The 3D view: viser shows the robot at its measured pose, a ghost of its targets, the palm
-target, the fingertip goals and the palm safe box (world frame, z up, metres).
+target, the fingertip goals, the palm safe box (world frame, z up, metres) and, on the physics
+backend, the table plate and the objects where the physics has them (``state.scene``).
 
 The robot comes from the URDF (``description.urdf_text()``) through pinocchio: its visual
 shapes (boxes, cylinders, spheres) become three batched meshes whose instance poses are the
@@ -33,6 +34,8 @@ from scipy.spatial.transform import Rotation
 
 from mtrc.kinematics import description
 from mtrc.kinematics.model import RobotModel
+from mtrc.robot.physics.model import Piece, object_pieces
+from mtrc.scene_settings import SceneSettings
 
 _log = logging.getLogger(__name__)
 
@@ -57,6 +60,27 @@ class Frame:
     target: tuple[float, ...] | None
     palm: Vec3 | None
     fingertips: tuple[Vec3, ...]
+    objects: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...] = ()
+    """The physics scene's objects: name, position [m], quaternion ``wxyz``."""
+
+
+def _piece_mesh(piece: Piece) -> trimesh.Trimesh:
+    """One primitive of an object as a mesh in the object's frame."""
+    if piece.kind == "box":
+        mesh = trimesh.creation.box(extents=[2.0 * v for v in piece.size])
+    elif piece.kind == "cylinder":
+        mesh = trimesh.creation.cylinder(
+            radius=piece.size[0], height=2.0 * piece.size[1], sections=24
+        )
+    else:
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=piece.size[0])
+    w, x, y, z = piece.quat
+    transform = np.eye(4)
+    transform[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
+    transform[:3, 3] = piece.pos
+    mesh.apply_transform(transform)
+    result: trimesh.Trimesh = mesh
+    return result
 
 
 class _Shapes:
@@ -160,6 +184,8 @@ class RobotViewer:
         host: viser's interface; keep the default loopback and reach it through the relay.
         safe_box: the palm safe box ``[[x0, x1], [y0, y1], [z0, z1]]`` [m].
         rate_hz: at most this many view updates per second.
+        scene: the physics backend's table and objects; shown once a frame carries object
+            poses (None: no objects).
     """
 
     def __init__(
@@ -169,8 +195,12 @@ class RobotViewer:
         host: str = "127.0.0.1",
         safe_box: Sequence[Sequence[float]] = description.SAFE_BOX,
         rate_hz: float = 30.0,
+        scene: SceneSettings | None = None,
     ) -> None:
         self.poser = RobotPoser(model)
+        self._scene = scene
+        self._objects: dict[str, Any] = {}
+        self._last_objects: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...] = ()
         self._nq = model.nq
         self._host = host
         self._requested_port = port
@@ -279,6 +309,10 @@ class RobotViewer:
             self._marks(frame.palm, frame.fingertips)
             self._last_marks = marks
             changed = True
+        if frame.objects != self._last_objects:
+            self._place_objects(frame.objects)
+            self._last_objects = frame.objects
+            changed = True
         if changed:
             self.updates += 1
         return changed
@@ -351,6 +385,48 @@ class RobotViewer:
             )
             for i, color in enumerate(FINGERTIP_COLORS)
         ]
+        if self._scene is not None:
+            self._add_objects(server, self._scene)
+
+    def _add_objects(self, server: viser.ViserServer, scene: SceneSettings) -> None:
+        """The table plate and one mesh per object, hidden until the physics places them."""
+        (x0, x1), (y0, y1) = scene.table_x, scene.table_y
+        bottom = description.TABLE_TOP_Z
+        self._objects["/scene/table"] = server.scene.add_box(
+            "/scene/table",
+            color=(160, 128, 92),
+            dimensions=(x1 - x0, y1 - y0, max(scene.table_z - bottom, 0.01)),
+            position=((x0 + x1) / 2, (y0 + y1) / 2, (scene.table_z + bottom) / 2),
+            visible=False,
+        )
+        for obj in scene.objects:
+            mesh: Any = trimesh.util.concatenate([_piece_mesh(p) for p in object_pieces(obj)])
+            r, g, b = (round(255 * c) for c in obj.color)
+            self._objects[obj.name] = server.scene.add_mesh_simple(
+                f"/scene/{obj.name}",
+                vertices=mesh.vertices,
+                faces=mesh.faces,
+                color=(r, g, b),
+                visible=False,
+            )
+
+    def _place_objects(
+        self, objects: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...]
+    ) -> None:
+        """Move the objects to their poses; the table shows while any object does."""
+        assert self.server is not None
+        with self.server.atomic():
+            for name, position, wxyz in objects:
+                node = self._objects.get(name)
+                if node is None:
+                    continue
+                node.position = position
+                node.wxyz = wxyz
+                if not node.visible:
+                    node.visible = True
+            table = self._objects.get("/scene/table")
+            if table is not None and table.visible != bool(objects):
+                table.visible = bool(objects)
 
     def _pose(self, handles: dict[str, Any], q: FloatArray) -> None:
         positions, wxyzs = self.poser.poses(q)
@@ -398,7 +474,8 @@ def frame_from(
     state: dict[str, Any] | None,
 ) -> Frame:
     """A ``Frame`` from joint lists in ``names`` order (None: not known yet) and a ``state``'s
-    palm and fingertips; a joint missing from ``names`` reads NaN (the frame is not shown)."""
+    palm, fingertips and scene objects; a joint missing from ``names`` reads NaN (the frame is
+    not shown)."""
     index = {name: i for i, name in enumerate(names)}
     order = [index.get(name, -1) for name in joint_order]
 
@@ -407,7 +484,11 @@ def frame_from(
 
     palm: Vec3 | None = None
     tips: list[Vec3] = []
+    objects: list[tuple[str, Vec3, tuple[float, float, float, float]]] = []
     if state is not None:
+        for obj in (state.get("scene") or {}).get("objects") or ():
+            p, (qx, qy, qz, qw) = obj["position"], obj["quaternion"]
+            objects.append((str(obj["name"]), (p[0], p[1], p[2]), (qw, qx, qy, qz)))
         raw_palm = state.get("palm")
         if raw_palm is not None and len(raw_palm) == 3:
             palm = (float(raw_palm[0]), float(raw_palm[1]), float(raw_palm[2]))
@@ -420,4 +501,5 @@ def frame_from(
         target=None if target is None else pick(target),
         palm=palm,
         fingertips=tuple(tips),
+        objects=tuple(objects),
     )
