@@ -79,12 +79,15 @@ def default_runtime(settings: Settings, clock: Clock) -> ServedRuntime:
 
 
 def default_viewer(settings: Settings, model: Any) -> RobotViewer:
-    """viser on loopback at ``server.viewer_port``, showing ``arm.safe_box``."""
+    """viser on loopback at ``server.viewer_port``, showing ``arm.safe_box`` (and the
+    ``[scene]`` objects when a group runs on the mujoco physics backend)."""
+    physics = "mujoco" in (settings.robot.backend_for("arm"), settings.robot.backend_for("hand"))
     return RobotViewer(
         model,
         port=settings.server.viewer_port,
         safe_box=settings.arm.safe_box,
         rate_hz=min(30.0, settings.server.state_hz),
+        scene=settings.scene if physics else None,
     )
 
 
