@@ -177,6 +177,7 @@ def test_the_same_commands_give_the_same_states_bit_for_bit_waiting_or_not() -> 
     for wait in (True, True, False):
         robot = physics(KNOCK_SCENE, wait=wait)
         try:
+            assert robot.poll(0.0) == []  # live, the sample grid starts at the first poll
             samples = run(robot, 2.0, close_hand)
             caught_up(robot, clock_of(robot).now(), draining(robot, samples))
             results.append(([(s.stamp, dict(s.positions)) for s in samples], poses(robot)))

@@ -7,14 +7,19 @@ physics steps (100 Hz samples of five 2 ms steps by default) on the grid
 the physics thread steps them and the samples come back, stamped with their grid times, from
 this or a later ``poll``. Nothing in the physics reads a clock.
 
-Determinism: a command given to ``send`` (and a ``reset_scene``) takes effect from the first
-sample that a later ``poll`` makes due, so what the physics does depends only on the order of
-``send``, ``reset_scene`` and ``poll(now)`` calls and their ``now``, never on the thread's
-speed: the same calls give the same samples, bit for bit. With ``wait`` (replay, tests on a
-virtual clock) ``poll`` returns once every due sample is stepped, so the samples each poll
-returns are fixed too. Without it (the live server), ``poll`` never blocks: samples the thread
-has not finished come with a later poll, and a physics thread that falls 200 ms behind the
-clock makes the robot ``lost``, as a silent bridge would.
+Determinism (``wait``: replay, tests on a virtual clock): a command given to ``send`` (and a
+``reset_scene``) takes effect from the first sample that a later ``poll`` makes due, so what
+the physics does depends only on the order of ``send``, ``reset_scene`` and ``poll(now)``
+calls and their ``now``, never on the thread's speed: the same calls give the same samples,
+bit for bit, and ``poll`` returns once every due sample is stepped.
+
+Live (no ``wait``, the server): ``poll`` never blocks, and the thread also makes samples due by
+reading the clock it was given (it sleeps until the next sample's time), so the physics keeps
+pace between polls; a command takes effect from the next sample the thread starts. Samples the
+thread has not finished come with a later poll, and a physics thread that falls 200 ms behind
+the clock makes the robot ``lost``, as a silent bridge would. The live sample grid starts at
+the first ``poll`` (not at ``connect``), so a slow start-up of the server (the 3D view being
+built) is not taken for a lagging physics.
 
 States (``state.robot``): ``initializing`` until the AxisManager has its first samples, ``ok``
 while the physics keeps up, ``lost`` when it falls behind or diverges (``problem`` says which;
@@ -107,6 +112,7 @@ class MujocoRobot:
         self._stop = False
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
+        self._started = False
         self._last_stamp: float | None = None
 
     # ---- RobotBackend ----------------------------------------------------------------------
@@ -132,11 +138,13 @@ class MujocoRobot:
         return self._failure
 
     def connect(self) -> None:
-        """Start the physics thread with the sample grid at ``clock.now()``; idempotent."""
+        """Start the physics thread with the sample grid at ``clock.now()`` (live: at the
+        first ``poll``); idempotent."""
         if self._thread is not None:
             return
         with self._cond:
             self._t0 = self._clock.now()
+            self._started = self._wait
             self._goal = self._done = 0
             self._events.clear()
             self._stop = False
@@ -181,8 +189,10 @@ class MujocoRobot:
         """Make the samples up to ``now`` [s] due; return those stepped since the last poll,
         oldest first (all due ones with ``wait``)."""
         self._require_connected()
-        due = math.floor((now - self._t0) * self._rate_hz + _STEP_EPS)
         with self._cond:
+            if not self._started:
+                self._t0, self._started = now, True
+            due = math.floor((now - self._t0) * self._rate_hz + _STEP_EPS)
             if due > self._goal:
                 self._goal = due
                 self._cond.notify_all()
@@ -233,7 +243,7 @@ class MujocoRobot:
                 while not (self._stop or self._restart) and (
                     self._done >= self._goal or self._failure
                 ):
-                    self._cond.wait()
+                    self._cond.wait(None if self._wait else self._pace())
                 if self._stop:
                     return
                 if self._restart:
@@ -256,6 +266,16 @@ class MujocoRobot:
                     self._outbox.append(sample)
                     self._done = k + 1
                 self._cond.notify_all()
+
+    def _pace(self) -> float:
+        """Live (not ``wait``): make the samples due by the clock due without waiting for a
+        poll (under the lock), so the physics keeps up between polls; returns how long to
+        sleep until the next one is due [s]."""
+        if not self._started:
+            return 0.05
+        elapsed = self._clock.now() - self._t0
+        self._goal = max(self._goal, math.floor(elapsed * self._rate_hz + _STEP_EPS))
+        return min(max((self._goal + 1) / self._rate_hz - elapsed, 0.0005), 0.05)
 
     def _step(self, events: list[Any]) -> tuple[JointSample | None, list[ObjectPose]]:
         """Apply ``events`` and step one sample period (on the physics thread)."""

@@ -8,7 +8,8 @@ and inertias are the URDF's. Links joined by fixed joints are fused (MuJoCo's de
 
 Drives (``DRIVES``: the numbers and why): every arm joint and every hand joint but the coupled
 J1 has a position actuator, force = kp (command - q) - kv dq/dt, clipped to the joint's force
-limit, with kv for critical damping (damping ratio 1 at the home pose's inertia). Each joint has an armature, the reflected inertia of its motor and gear. The
+limit, with kv for critical damping (damping ratio 1 at the home pose's inertia, the other
+joints held). Each joint has an armature, the reflected inertia of its motor and gear. The
 robot's own controllers carry its weight (KUKA's gravity model with the hand as the load, the
 Shadow hand's position loops), modelled by MuJoCo's gravity compensation of every robot body.
 

@@ -76,8 +76,7 @@ class PhysicsWorld:
 
     def step(self, n: int) -> None:
         """Advance ``n`` physics steps."""
-        for _ in range(n):
-            mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step(self.model, self.data, nstep=n)
         self.steps += n
 
     def reset_objects(self) -> None:
