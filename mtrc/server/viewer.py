@@ -49,6 +49,9 @@ FINGERTIP_COLORS: Final = ((240, 120, 20), (40, 160, 60), (40, 90, 220), (160, 6
 SAFE_BOX_COLOR: Final = (30, 160, 60)
 MOVED_EPS: Final = 1e-6
 """A joint change below this [rad] is not redrawn."""
+OBJECT_MOVED_EPS: Final = 1e-4
+"""An object's move below this [m, and in quaternion components] is not redrawn (objects at
+rest jitter by far less)."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,19 @@ class Frame:
     fingertips: tuple[Vec3, ...]
     objects: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...] = ()
     """The physics scene's objects: name, position [m], quaternion ``wxyz``."""
+
+
+def _objects_moved(
+    new: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...],
+    old: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...],
+) -> bool:
+    """Whether any object appeared, went or moved by more than ``OBJECT_MOVED_EPS``."""
+    if [n for n, _, _ in new] != [n for n, _, _ in old]:
+        return True
+    return any(
+        max(abs(a - b) for a, b in zip((*p, *q), (*p0, *q0), strict=True)) > OBJECT_MOVED_EPS
+        for (_, p, q), (_, p0, q0) in zip(new, old, strict=True)
+    )
 
 
 def _piece_mesh(piece: Piece) -> trimesh.Trimesh:
@@ -309,7 +325,7 @@ class RobotViewer:
             self._marks(frame.palm, frame.fingertips)
             self._last_marks = marks
             changed = True
-        if frame.objects != self._last_objects:
+        if _objects_moved(frame.objects, self._last_objects):
             self._place_objects(frame.objects)
             self._last_objects = frame.objects
             changed = True
