@@ -64,6 +64,10 @@ def _urdf(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.suite == "physics":
+        from mtrc.bench.physics import main as bench_physics
+
+        return bench_physics(quick=args.quick, json_out=args.json)
     if args.suite == "pipeline":
         from mtrc.bench.pipeline import main as bench_pipeline
 
@@ -196,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.set_defaults(run=_replay)
 
     bench = verbs.add_parser("bench", help="measure IK and pipeline performance")
-    bench.add_argument("suite", choices=["ik", "pipeline"])
+    bench.add_argument("suite", choices=["ik", "pipeline", "physics"])
     bench.add_argument("--quick", action="store_true", help="a short run (< 60 s)")
     bench.add_argument("--json", type=Path, help="write the results as JSON")
     bench.add_argument("--samples", type=int, help=argparse.SUPPRESS)  # override every count
