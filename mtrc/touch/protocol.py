@@ -14,7 +14,8 @@ unknown field.
 
 Additive extensions, proposed for PROTOCOL.md (old clients and logs stay valid): the client
 message ``speed_scale`` (``SpeedScale``) and the ``state`` field ``speed_scale``
-(``SpeedScaleState``).
+(``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the scene a
+``detail`` sentence naming what fell off the table (``SceneState``).
 
 Server messages (``welcome``, ``state``, ``error``) are models too; the server serialises them
 with ``dump_server_message`` (compact JSON) and builds error frames with ``error_frame``.
