@@ -391,6 +391,25 @@ def physics_reset() -> Session:
     return s
 
 
+def grasp_cube() -> Session:
+    """On the physics backend with the real synergies (``grasp_cube.toml``): 1 cm tele-op
+    steps take the palm over the cube (cube at (-0.12, -1.05), the palm 0.12 m behind it, so
+    the fingers reach over it) at the safe box's top, then down to z = 1.05 m; the power grasp
+    g1 at full amplitudes closes the hand on it; steps up to z = 1.17 m lift it, and the hand
+    holds it there for 2.5 s."""
+    s = Session(ANDROID, config="grasp_cube.toml")
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    for step in [[-0.01, 0.01, 0.0]] * 12 + [[0.0, 0.01, 0.0]] * 15 + [[0.0, 0.0, -0.01]] * 12:
+        s.send("arm", step=step).wait(120)
+    s.wait(800).send("mode", mode="synergy_absolute").wait(30).send("synergy", name="g1")
+    s.wait(30).send("amplitudes", preset="max").wait(1500)
+    s.send("mode", mode="arm").wait(30)
+    for _ in range(12):
+        s.send("arm", step=[0.0, 0.0, 0.01]).wait(120)
+    s.wait(2500).interlock(False).wait(50)
+    return s
+
+
 def malformed() -> Session:
     """A log whose line 4 is a pointers frame with a string coordinate."""
     s = Session(SEED_TABLET)
@@ -414,6 +433,7 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "plane_fingertips": plane_fingertips,
     "speed_scale": speed_scale,
     "physics_reset": physics_reset,
+    "grasp_cube": grasp_cube,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})
