@@ -391,23 +391,35 @@ def physics_reset() -> Session:
     return s
 
 
-def grasp_cube() -> Session:
-    """On the physics backend with the real synergies (``grasp_cube.toml``): 1 cm tele-op
-    steps take the palm over the cube (cube at (-0.12, -1.05), the palm 0.12 m behind it, so
-    the fingers reach over it) at the safe box's top, then down to z = 1.05 m; the power grasp
-    g1 at full amplitudes closes the hand on it; steps up to z = 1.17 m lift it, and the hand
-    holds it there for 2.5 s."""
-    s = Session(ANDROID, config="grasp_cube.toml")
+def _grasp(config: str, over: list[list[float]], synergy: str) -> Session:
+    """On the physics backend with the real synergies: 1 cm tele-op steps ``over`` (x, y at
+    the safe box's top), then 12 down to z = 1.05 m; ``synergy`` at full amplitudes closes the
+    hand; 12 steps up to z = 1.17 m lift the object, and the hand holds it for 2.5 s."""
+    s = Session(ANDROID, config=config)
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
-    for step in [[-0.01, 0.01, 0.0]] * 12 + [[0.0, 0.01, 0.0]] * 15 + [[0.0, 0.0, -0.01]] * 12:
+    for step in [*over, *[[0.0, 0.0, -0.01]] * 12]:
         s.send("arm", step=step).wait(120)
-    s.wait(800).send("mode", mode="synergy_absolute").wait(30).send("synergy", name="g1")
+    s.wait(800).send("mode", mode="synergy_absolute").wait(30).send("synergy", name=synergy)
     s.wait(30).send("amplitudes", preset="max").wait(1500)
     s.send("mode", mode="arm").wait(30)
     for _ in range(12):
         s.send("arm", step=[0.0, 0.0, 0.01]).wait(120)
     s.wait(2500).interlock(False).wait(50)
     return s
+
+
+def grasp_cube() -> Session:
+    """``_grasp`` of the cube at (-0.12, -1.05) with g1 (tripod), the palm 0.12 m behind it
+    (so the fingers reach over it); ``grasp_cube.toml``."""
+    over = [[-0.01, 0.01, 0.0]] * 12 + [[0.0, 0.01, 0.0]] * 15
+    return _grasp("grasp_cube.toml", over, "g1")
+
+
+def grasp_bottle() -> Session:
+    """``_grasp`` of the lying bottle at (0.10, -1.05) with g3 (lateral), the palm 0.12 m
+    behind it; ``grasp_bottle.toml``."""
+    over = [[0.01, 0.01, 0.0]] * 10 + [[0.0, 0.01, 0.0]] * 17
+    return _grasp("grasp_bottle.toml", over, "g3")
 
 
 def malformed() -> Session:
@@ -434,6 +446,7 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "speed_scale": speed_scale,
     "physics_reset": physics_reset,
     "grasp_cube": grasp_cube,
+    "grasp_bottle": grasp_bottle,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})

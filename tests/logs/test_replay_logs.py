@@ -463,24 +463,28 @@ def test_physics_palm_goes_down_over_the_resting_objects(
     assert len(_by_type(records, "scene_reset")) == 2
 
 
-def test_physics_power_grasp_lifts_the_cube_and_holds_it(outputs: dict[str, list[Record]]) -> None:
-    """On the physics backend with the real synergies: the g1 power grasp at full amplitudes
-    around the cube, then 12 cm of palm steps up, lift the cube at least 5 cm off the table,
-    and it stays up (in the hand) for the last 2 s; the other objects stay where they are."""
-    records = outputs["grasp_cube"]
+@pytest.mark.parametrize(("log", "thing"), [("grasp_cube", "cube"), ("grasp_bottle", "bottle")])
+def test_physics_grasp_lifts_the_object_and_holds_it(
+    outputs: dict[str, list[Record]], log: str, thing: str
+) -> None:
+    """On the physics backend with the real synergies: a grasp synergy at full amplitudes
+    around the object (g1 tripod for the cube, g3 lateral for the lying bottle), then 12 cm of
+    palm steps up, lift it at least 5 cm off the table, and it stays up (in the hand) for the
+    last 2 s; the other objects stay where they are."""
+    records = outputs[log]
 
-    def cube(r: Record) -> list[float]:
-        found = next(o for o in r["scene"]["objects"] if o["name"] == "cube")
-        position: list[float] = found["position"]
-        return position
+    def position(r: Record) -> list[float]:
+        found = next(o for o in r["scene"]["objects"] if o["name"] == thing)
+        value: list[float] = found["position"]
+        return value
 
-    rest_z = cube(records[0])[2]
+    rest_z = position(records[0])[2]
     end_ms = records[-1]["t"]
     held = [r for r in records if r["t"] >= end_ms - 2000.0]
     assert len(held) > 30
-    assert all(cube(r)[2] >= rest_z + 0.05 for r in held)
+    assert all(position(r)[2] >= rest_z + 0.05 for r in held)
     assert max(r["palm"][2] for r in records if r["palm"] is not None) == pytest.approx(1.17)
     start = {o["name"]: o["position"] for o in records[0]["scene"]["objects"]}
     for obj in records[-1]["scene"]["objects"]:
-        if obj["name"] != "cube":
+        if obj["name"] != thing:
             assert math.dist(obj["position"], start[obj["name"]]) < 0.002, obj["name"]
