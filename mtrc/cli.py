@@ -69,6 +69,10 @@ def _bench(args: argparse.Namespace) -> int:
 
         # --samples: seconds of the hold (default 20, 8 with --quick)
         return bench_page(quick=args.quick, json_out=args.json, seconds=args.samples)
+    if args.suite == "physics":
+        from mtrc.bench.physics import main as bench_physics
+
+        return bench_physics(quick=args.quick, json_out=args.json)
     if args.suite == "pipeline":
         from mtrc.bench.pipeline import main as bench_pipeline
 
@@ -144,7 +148,7 @@ def _add_serve(verbs: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     serve.add_argument("--port", type=int, help="port of the page and websocket (default 8000)")
     serve.add_argument("--token", help="pairing token (default: a fresh random one)")
     serve.add_argument("--config", type=Path, help="TOML settings file")
-    serve.add_argument("--backend", choices=["sim", "ros1", "ros2", "fri", "can"])
+    serve.add_argument("--backend", choices=["sim", "mujoco", "ros1", "ros2", "fri", "can"])
     serve.add_argument("--viewer-port", type=int, help="viser's loopback port (default 8080)")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the 3D view")
     serve.add_argument("--record", type=Path, help="directory for session logs (default logs/)")
@@ -201,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.set_defaults(run=_replay)
 
     bench = verbs.add_parser("bench", help="measure IK and pipeline performance")
-    bench.add_argument("suite", choices=["ik", "pipeline", "page"])
+    bench.add_argument("suite", choices=["ik", "pipeline", "page", "physics"])
     bench.add_argument("--quick", action="store_true", help="a short run (< 60 s)")
     bench.add_argument("--json", type=Path, help="write the results as JSON")
     bench.add_argument("--samples", type=int, help=argparse.SUPPRESS)  # override every count

@@ -14,7 +14,8 @@ unknown field.
 
 Additive extensions, proposed for PROTOCOL.md (old clients and logs stay valid): the client
 message ``speed_scale`` (``SpeedScale``) and the ``state`` field ``speed_scale``
-(``SpeedScaleState``).
+(``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the scene a
+``detail`` sentence naming what fell off the table (``SceneState``).
 
 Server messages (``welcome``, ``state``, ``error``) are models too; the server serialises them
 with ``dump_server_message`` (compact JSON) and builds error frames with ``error_frame``.
@@ -344,6 +345,13 @@ class SpeedScale(ClientMessageBase):
     """The new speed scale, a fraction of every axis's maximum speed (0 < s <= 1)."""
 
 
+class SceneReset(ClientMessageBase):
+    """Put the physics backend's objects back where the scene starts them (refused on other
+    backends)."""
+
+    type: Literal["scene_reset"] = "scene_reset"
+
+
 ClientMessage: TypeAlias = Annotated[
     Hello
     | Control
@@ -358,7 +366,8 @@ ClientMessage: TypeAlias = Annotated[
     | AllZero
     | Arm
     | Plane
-    | SpeedScale,
+    | SpeedScale
+    | SceneReset,
     Field(discriminator="type"),
 ]
 """Any client message, discriminated on ``type``."""
@@ -380,10 +389,11 @@ CLIENT_MESSAGE_TYPES: Final[dict[str, type[ClientMessageBase]]] = {
         Arm,
         Plane,
         SpeedScale,
+        SceneReset,
     )
 }
 """Each client message ``type`` and its model, in PROTOCOL.md's order (then the additive
-extensions: ``speed_scale``)."""
+extensions: ``speed_scale``, then ``scene_reset``)."""
 
 CLIENT_MESSAGE_ADAPTER: Final[TypeAdapter[ClientMessage]] = TypeAdapter(ClientMessage)
 
@@ -476,6 +486,22 @@ class SpeedScaleState(_ServerModel):
     max: float
 
 
+class SceneObjectState(_ServerModel):
+    """One object of the physics scene: world position [m], quaternion ``[x, y, z, w]``."""
+
+    name: str
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    on_table: bool
+
+
+class SceneState(_ServerModel):
+    """``state.scene``: the objects, and a sentence naming those that fell off the table."""
+
+    objects: list[SceneObjectState]
+    detail: str | None
+
+
 class State(_ServerModel):
     """The server's periodic state (<= 30 Hz)."""
 
@@ -503,6 +529,8 @@ class State(_ServerModel):
     """The palm target's yaw [rad], None without a target (additive extension)."""
     plane: list[tuple[float, float, float]] | None = None
     """The fingertip plane's corners [m, world] on the fingertip screen (additive extension)."""
+    scene: SceneState | None = None
+    """The physics backend's objects; None on other backends."""
 
 
 class ErrorFrame(_ServerModel):

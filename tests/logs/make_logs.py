@@ -380,6 +380,51 @@ def speed_scale() -> Session:
     return s
 
 
+def physics_reset() -> Session:
+    """On the physics backend (``physics_reset.toml``): the palm goes down 5 cm in 1 cm
+    tele-op steps above the objects, the scene is reset (the objects stay where they rest),
+    the palm goes home; the records carry the objects' poses (``scene``)."""
+    s = Session(ANDROID, config="physics_reset.toml")
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    for _ in range(5):
+        s.send("arm", step=[0, 0, -0.01]).wait(250)
+    s.send("scene_reset").wait(300)
+    s.send("arm", home=True).wait(600)
+    s.interlock(False).wait(50).send("scene_reset").wait(50)
+    return s
+
+
+def _grasp(config: str, over: list[list[float]], synergy: str) -> Session:
+    """On the physics backend with the real synergies: 1 cm tele-op steps ``over`` (x, y at
+    the safe box's top), then 12 down to z = 1.05 m; ``synergy`` at full amplitudes closes the
+    hand; 12 steps up to z = 1.17 m lift the object, and the hand holds it for 2.5 s."""
+    s = Session(ANDROID, config=config)
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    for step in [*over, *[[0.0, 0.0, -0.01]] * 12]:
+        s.send("arm", step=step).wait(120)
+    s.wait(800).send("mode", mode="synergy_absolute").wait(30).send("synergy", name=synergy)
+    s.wait(30).send("amplitudes", preset="max").wait(1500)
+    s.send("mode", mode="arm").wait(30)
+    for _ in range(12):
+        s.send("arm", step=[0.0, 0.0, 0.01]).wait(120)
+    s.wait(2500).interlock(False).wait(50)
+    return s
+
+
+def grasp_cube() -> Session:
+    """``_grasp`` of the cube at (-0.12, -1.05) with g1 (tripod), the palm 0.12 m behind it
+    (so the fingers reach over it); ``grasp_cube.toml``."""
+    over = [[-0.01, 0.01, 0.0]] * 12 + [[0.0, 0.01, 0.0]] * 15
+    return _grasp("grasp_cube.toml", over, "g1")
+
+
+def grasp_bottle() -> Session:
+    """``_grasp`` of the lying bottle at (0.10, -1.05) with g3 (lateral), the palm 0.12 m
+    behind it; ``grasp_bottle.toml``."""
+    over = [[0.01, 0.01, 0.0]] * 10 + [[0.0, 0.01, 0.0]] * 17
+    return _grasp("grasp_bottle.toml", over, "g3")
+
+
 def malformed() -> Session:
     """A log whose line 4 is a pointers frame with a string coordinate."""
     s = Session(SEED_TABLET)
@@ -402,6 +447,9 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "arm_teleop": arm_teleop,
     "plane_fingertips": plane_fingertips,
     "speed_scale": speed_scale,
+    "physics_reset": physics_reset,
+    "grasp_cube": grasp_cube,
+    "grasp_bottle": grasp_bottle,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})
