@@ -83,9 +83,12 @@ def _bench(args: argparse.Namespace) -> int:
 def _ik(args: argparse.Namespace) -> int:
     """Solve IK requests, one JSON object per line, writing one response per line, in order.
 
-    A line that is not a valid request gets ``{"ok": false, "error_code": 4, "error": "line N:
-    ..."}`` (5: a goal names an unknown link), so responses stay aligned with requests; blank
-    lines are skipped. After the last line, exit 2 naming the bad lines if there were any.
+    A line that is not a valid request (no goals, a non-finite number or a goal coordinate
+    beyond ``MAX_COORDINATE_M`` among them) gets ``{"ok": false, "error_code": 4, "error": "line
+    N: ..."}`` (5: a goal names an unknown link), so responses stay aligned with requests; an
+    answer that is not finite gets ``{"ok": false, "error_code": 1, "error": ...}``. Blank lines
+    are skipped. After the last line, exit 2 naming the bad lines if there were any. Nothing
+    non-finite is ever written (``allow_nan=False``).
     """
     import contextlib
     import json
@@ -116,7 +119,14 @@ def _ik(args: argparse.Namespace) -> int:
                 continue
             try:
                 request = IKRequest.model_validate_json(line)
-                out = solver.solve(request).to_wire()
+                if not request.has_goals():
+                    out = failure(IKErrorCode.BAD_REQUEST, number, "the request has no goals")
+                else:
+                    response = solver.solve(request)
+                    out = response.to_wire()
+                    if not response.is_finite():
+                        why = "the solver's answer is not finite; nothing to report"
+                        out = failure(IKErrorCode.NO_SOLUTION, number, why)
             except ValidationError as error:
                 first = error.errors()[0]
                 where = ".".join(str(part) for part in first["loc"])
@@ -125,7 +135,7 @@ def _ik(args: argparse.Namespace) -> int:
                 out = failure(IKErrorCode.BAD_REQUEST, number, why)
             except UnknownJointError as error:
                 out = failure(IKErrorCode.UNKNOWN_NAME, number, error.detail)
-            sys.stdout.write(json.dumps(out) + "\n")
+            sys.stdout.write(json.dumps(out, allow_nan=False) + "\n")
             sys.stdout.flush()
     if bad:
         lines = ", ".join(str(n) for n in bad[:10]) + (" ..." if len(bad) > 10 else "")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
+from urllib.parse import urlsplit
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 from pydantic_settings import (
@@ -156,8 +157,11 @@ class ServerSettings(_Section):
     message_burst: int = Field(400, ge=1, le=100000)
     """Messages one connection may send at once above ``message_rate_hz``."""
     flood_messages: int = Field(400, ge=1, le=100000)
-    """A connection whose messages are refused for the rate this many times in a row is closed
-    (code 1008)."""
+    """No longer used, accepted so that older config files still load: a connection is closed
+    for a flood (1008) when it sends more than twice ``message_rate_hz`` within one second."""
+    public_url: str | None = None
+    """The base URL printed in the banner and its QR code instead of this machine's interface
+    addresses (docker, reverse proxies), e.g. ``http://lab-pc.local:8000``."""
     state_hz: float = Field(30.0, gt=0.0, le=30.0)
     """Rate of ``state`` broadcasts [Hz], at most 30."""
     reconnect_s: float = Field(10.0, ge=0.0, le=600.0)
@@ -165,6 +169,18 @@ class ServerSettings(_Section):
     back; meanwhile no one else can take it."""
     web_dir: Path | None = None
     """The page's files; None: the ``web/`` folder of the source tree."""
+
+    @field_validator("public_url")
+    @classmethod
+    def _http_url(cls, url: str | None) -> str | None:
+        if url is None:
+            return None
+        parts = urlsplit(url)
+        if parts.scheme not in ("http", "https") or not parts.netloc:
+            raise ValueError(f"must be an http:// or https:// URL with a host, got {url!r}")
+        if parts.query or parts.fragment:
+            raise ValueError("must not carry a query or fragment (the token is added to it)")
+        return url.rstrip("/")
 
 
 class Settings(BaseSettings):
@@ -250,6 +266,10 @@ def load_settings(config_file: Path | None = None, **overrides: Any) -> Settings
             tomllib.loads(config_file.read_text(encoding="utf-8"))
         except OSError as error:
             raise ConfigError(f"cannot read config file {config_file}: {error.strerror}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(
+                f"config file {config_file} is not a TOML text file (not UTF-8)"
+            ) from None
         except tomllib.TOMLDecodeError as error:
             raise ConfigError(f"config file {config_file} is not valid TOML: {error}") from None
     given = _nest({key: value for key, value in overrides.items() if value is not None})

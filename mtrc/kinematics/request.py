@@ -63,8 +63,12 @@ def _unit_quaternion(q: tuple[float, float, float, float]) -> tuple[float, float
 
 JointName = Annotated[str, AfterValidator(_known_joint)]
 """A joint name of PROTOCOL.md (``mtrc.names.ALL_JOINTS``)."""
-Position = tuple[float, float, float]
-"""A point in the world frame [m]."""
+MAX_COORDINATE_M: Final = 1000.0
+"""Largest magnitude of a goal position's coordinate [m]: far beyond any reach, far below where
+squared distances overflow (a goal at 1e308 m would make the solver's numbers non-finite)."""
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M)]
+Position = tuple[Coordinate, Coordinate, Coordinate]
+"""A point in the world frame [m], each coordinate within ``MAX_COORDINATE_M``."""
 Quaternion = Annotated[tuple[float, float, float, float], AfterValidator(_unit_quaternion)]
 """An orientation in the world frame, ``[x, y, z, w]``, normalised on validation."""
 Weight = Annotated[float, Field(gt=0.0, le=1e6)]
@@ -158,6 +162,13 @@ class IKRequest(_Wire):
     avoid_collisions: bool = False
     """Reject answers whose links collide with each other or with the table."""
 
+    def has_goals(self) -> bool:
+        """True if the request has at least one goal of any kind (a list ``*_goals`` that is not
+        empty); a request without goals cannot be answered."""
+        return any(
+            getattr(self, name) for name in type(self).model_fields if name.endswith("_goals")
+        )
+
     def digest(self, retry: int = 0) -> bytes:
         """A 16-byte hash of the request's canonical JSON and ``retry`` (seeds the RNG).
 
@@ -207,6 +218,11 @@ class IKResponse(_Wire):
     position_error: float
     orientation_error: float
     evaluations: int = 0
+
+    def is_finite(self) -> bool:
+        """True if every number of the response is finite (the solution and both errors)."""
+        numbers = [self.ms, self.position_error, self.orientation_error, *self.solution.values()]
+        return all(math.isfinite(value) for value in numbers)
 
     def to_wire(self) -> dict[str, object]:
         """The JSON object ``mtrc ik`` prints: PROTOCOL.md's fields plus ``evaluations``."""

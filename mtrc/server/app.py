@@ -29,7 +29,7 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, Protocol
-from urllib.parse import quote, urlsplit
+from urllib.parse import urlsplit
 
 from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
@@ -49,6 +49,14 @@ from mtrc.server.viewer import RobotViewer, frame_from
 _log = logging.getLogger(__name__)
 
 TOKEN_COOKIE: Final = "mtrc_token"
+WS_PING_INTERVAL_S: Final = 3.0
+"""Keepalive pings go to every websocket this often [s] (uvicorn's ``ws_ping_interval``)."""
+WS_PING_TIMEOUT_S: Final = 4.0
+"""A socket whose pong is this late [s] is closed (uvicorn's ``ws_ping_timeout``): a frozen page
+that never closes its socket is found within interval + timeout = 7 s (PROTOCOL.md: its lease
+returns within 12 s)."""
+NO_CLOSE_FRAME: Final = frozenset({1005, 1006})
+"""Disconnect codes of a socket that ended without a closing handshake."""
 WEB_DIR: Final = Path(__file__).resolve().parents[2] / "web"
 """The page's files in the source tree (``server.web_dir`` overrides)."""
 
@@ -201,7 +209,6 @@ def create_app(
                 limits=Limits(
                     rate_hz=server.message_rate_hz,
                     burst=server.message_burst,
-                    flood=server.flood_messages,
                     reconnect_s=server.reconnect_s,
                 ),
                 viewer_url="/viewer/?hideViserLogo" if viewer is not None else None,
@@ -336,10 +343,12 @@ async def _run_session(websocket: WebSocket, hub: Hub) -> None:
     sender = asyncio.create_task(session.run_sender(), name=f"mtrc-send-{session.number}")
     close_code: int | None = None
     reason = ""
+    abnormal = False
     try:
         while True:
             frame = await websocket.receive()
             if frame["type"] == "websocket.disconnect":
+                abnormal = frame.get("code") in NO_CLOSE_FRAME
                 break
             text = frame.get("text")
             if text is not None:
@@ -355,7 +364,7 @@ async def _run_session(websocket: WebSocket, hub: Hub) -> None:
         _log.exception("session %d failed", session.number)
         close_code = 1011
     finally:
-        hub.close(session)
+        hub.close(session, abnormal=abnormal)
         sender.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
             await sender
@@ -398,14 +407,19 @@ async def _broadcast(served: Served) -> None:
 
 
 def page_urls(settings: Settings, token: str) -> list[str]:
-    """The page's addresses to open on a tablet: one per non-loopback IPv4 address of this
-    machine (or the configured host), then localhost."""
-    from mtrc.server.banner import addresses
+    """The page's addresses to open on a tablet (``addresses.page_urls``): ``server.public_url``
+    when set, else one per non-loopback interface address of this machine (or the configured
+    host), then localhost."""
+    from mtrc.server.addresses import page_urls as urls
 
-    scheme = "https" if settings.server.certfile else "http"
-    port = settings.server.port
-    hosts = addresses(settings.server.host)
-    return [f"{scheme}://{host}:{port}/?token={quote(token)}" for host in hosts]
+    server = settings.server
+    return urls(
+        server.host,
+        server.port,
+        token,
+        tls=server.certfile is not None,
+        public_url=server.public_url,
+    )
 
 
 def serve(settings: Settings, token: str | None = None) -> int:
@@ -418,7 +432,10 @@ def serve(settings: Settings, token: str | None = None) -> int:
     import uvicorn
 
     from mtrc.errors import ConfigError
+    from mtrc.server import oplog
     from mtrc.server.banner import print_banner
+    from mtrc.server.listen import bind_listener
+    from mtrc.server.recording import check_record_dir
     from mtrc.server.session import HARD_MAX_FRAME_BYTES
 
     server = settings.server
@@ -427,6 +444,9 @@ def serve(settings: Settings, token: str | None = None) -> int:
     for path in (server.certfile, server.keyfile):
         if path is not None and not path.is_file():
             raise ConfigError(f"cannot read {path}; make a certificate with `mtrc cert DIR`")
+    check_record_dir(server.record_dir)
+    listener = bind_listener(server.host, server.port)  # a busy port: one line, exit 2
+    oplog.configure()
     token = token or server.token or secrets.token_urlsafe(12)
     app = create_app(settings, token=token)
     served: Served = app.state.mtrc
@@ -436,6 +456,8 @@ def serve(settings: Settings, token: str | None = None) -> int:
         port=server.port,
         ws_per_message_deflate=False,
         ws_max_size=HARD_MAX_FRAME_BYTES,
+        ws_ping_interval=WS_PING_INTERVAL_S,
+        ws_ping_timeout=WS_PING_TIMEOUT_S,
         ssl_certfile=str(server.certfile) if server.certfile else None,
         ssl_keyfile=str(server.keyfile) if server.keyfile else None,
         log_level="warning",
@@ -454,7 +476,7 @@ def serve(settings: Settings, token: str | None = None) -> int:
 
     async def run() -> None:
         try:
-            await uv.serve()
+            await uv.serve(sockets=[listener])
         except SystemExit:  # uvicorn's exit after a failed start-up
             if served.failure is None:
                 raise
@@ -471,6 +493,7 @@ def serve(settings: Settings, token: str | None = None) -> int:
         asyncio.run(main())
     finally:
         uvicorn_log.removeFilter(quiet)
+        listener.close()
     if served.failure is not None:
         raise served.failure from None
     return 0 if uv.started else 1

@@ -3,35 +3,12 @@
 from __future__ import annotations
 
 import io
-import ipaddress
-import socket
 import sys
 from typing import TextIO
 
+from mtrc.server.addresses import addresses
 
-def addresses(host: str) -> list[str]:
-    """Hosts a tablet can use to reach a server bound to ``host``.
-
-    For ``0.0.0.0`` / ``::`` / empty: this machine's non-loopback IPv4 addresses (as the
-    resolver knows them, no traffic sent), then ``localhost``; otherwise ``host`` itself.
-    """
-    if host not in ("0.0.0.0", "::", ""):
-        return [f"[{host}]" if ":" in host else host]
-    found: list[str] = []
-    try:
-        infos = socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)
-    except OSError:
-        infos = []
-    for info in infos:
-        address = str(info[4][0])
-        try:
-            if ipaddress.ip_address(address).is_loopback:
-                continue
-        except ValueError:
-            continue
-        if address not in found:
-            found.append(address)
-    return [*found, "localhost"]
+__all__ = ["addresses", "print_banner", "qr_text"]
 
 
 def qr_text(data: str) -> str:

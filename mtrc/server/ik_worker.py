@@ -19,6 +19,11 @@ interface (``IKMailbox``):
 
 Jobs and answers cross the process boundary as plain dicts (the request's JSON form and the
 response's fields), so nothing but the solver's inputs and outputs is shared.
+
+A hung worker (stopped, deadlocked) is found by ``ProcessIK.answers``: once the worker has said
+it is ready (its model built), a job unanswered for more than ``hung_after`` (1 s for the
+server's jobs) is answered as failed (``STALLED``, error code 3), the worker is killed and a
+new one started; the operator log says so (PROTOCOL.md "Websocket").
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import multiprocessing
 import queue
 import signal
 import threading
+import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
@@ -38,7 +44,8 @@ from mtrc.control.arm import IKAnswer, IKJob, Owner
 from mtrc.errors import UnknownJointError
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKErrorCode, IKRequest, IKResponse
-from mtrc.kinematics.solver import IKSolver, JointLimits
+from mtrc.kinematics.solver import GUARD_FACTOR, GUARD_OFFSET_S, IKSolver, JointLimits
+from mtrc.server import oplog
 
 __all__ = ["HasFileno", "IKAnswer", "IKJob", "IKMailbox", "InlineIK", "Owner", "ProcessIK"]
 
@@ -46,6 +53,19 @@ _log = logging.getLogger(__name__)
 
 JOIN_TIMEOUT_S: Final = 2.0
 """How long ``close`` waits for the worker process to end before terminating it [s]."""
+
+HUNG_AFTER_S: Final = 1.0
+"""A job the ready worker has not answered this long [s] means a hung worker: the job fails
+(``STALLED``) and the worker is replaced. A job whose solver guard allows longer (a large
+``timeout``) gets its guard time plus ``HUNG_MARGIN_S``."""
+HUNG_MARGIN_S: Final = 0.5
+"""Time past the solver's wall-clock guard before a job counts as unanswered [s]."""
+
+KILL_WAIT_S: Final = 0.5
+"""How long a killed hung worker is waited for [s] (SIGKILL ends even a stopped process)."""
+
+READY: Final = "ready"
+"""The worker's first message, once its model and solver are built: ``{"ready": True}``."""
 
 _Parcel = tuple[Connection, dict[str, Any] | None]
 """For the sender thread: a pipe and a job's wire form (``_job_to_wire``) to write into it, or
@@ -165,6 +185,14 @@ class InlineIK:
         return None
 
 
+def hung_after(request: IKRequest) -> float:
+    """How long [s] a worker may leave ``request`` unanswered before it counts as hung:
+    ``HUNG_AFTER_S``, or the solver's wall-clock guard for it plus ``HUNG_MARGIN_S`` when
+    that is longer (the guard answers every job of a working worker in time)."""
+    guard = GUARD_FACTOR * request.timeout * request.attempts + GUARD_OFFSET_S
+    return max(HUNG_AFTER_S, guard + HUNG_MARGIN_S)
+
+
 def _job_to_wire(job: IKJob, number: int) -> dict[str, Any]:
     """``job`` for the pipe, with its ``number`` among the jobs sent (the answer repeats it)."""
     return {
@@ -190,6 +218,10 @@ def worker_main(conn: Connection) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     solver = IKSolver(RobotModel.build())
+    try:
+        conn.send({READY: True})
+    except (BrokenPipeError, OSError):
+        return
     while True:
         try:
             message = conn.recv()
@@ -259,14 +291,21 @@ class ProcessIK:
     Args:
         target: the worker's main function (tests may pass a stand-in); ``worker_main``.
         context: the multiprocessing start method, ``spawn`` (default) or ``forkserver``.
+        now: the clock that times jobs in flight [s] (the Runtime's).
     """
 
     def __init__(
         self,
         target: Callable[[Connection], None] = worker_main,
         context: Literal["spawn", "forkserver"] = "spawn",
+        now: Callable[[], float] = time.monotonic,
     ) -> None:
         self._target = target
+        self._now = now
+        self._sent_at = 0.0
+        """When the job in flight was sent [s]."""
+        self._ready_at: float | None = None
+        """When the worker said it was ready [s]; None before (a stand-in may never say)."""
         self._context: Any = multiprocessing.get_context(context)
         self._process: BaseProcess | None = None
         self._conn: Connection | None = None
@@ -290,6 +329,7 @@ class ProcessIK:
         process.start()
         child.close()
         self._process, self._conn = process, parent
+        self._ready_at = None
         if self._sender is None:
             self._sender = _Sender()
 
@@ -309,12 +349,17 @@ class ProcessIK:
         if conn is None:
             return []
         try:
-            while self._in_flight is not None and conn.poll(0):
-                self._receive(conn.recv())
+            while conn.poll(0):
+                message = conn.recv()
+                if message.get(READY):
+                    self._ready_at = self._now()
+                elif self._in_flight is not None:
+                    self._receive(message)
         except (EOFError, OSError):
-            self._restart()
+            self._restart("the IK worker process died; starting a new one")
         if self._in_flight is None and self._process is not None and not self._process.is_alive():
-            self._restart()
+            self._restart("the IK worker process died; starting a new one")
+        self._check_hung()
         out, self._answers = self._answers, []
         return out
 
@@ -354,6 +399,7 @@ class ProcessIK:
     def _send(self, job: IKJob) -> None:
         assert self._conn is not None and self._sender is not None
         self._in_flight = job
+        self._sent_at = self._now()
         self._sent += 1
         self._sender.put(self._conn, _job_to_wire(job, self._sent))
 
@@ -373,9 +419,24 @@ class ProcessIK:
             pending, self._pending = self._pending, None
             self._send(pending)
 
-    def _restart(self) -> None:
-        """The worker died: answer the job in flight as failed and start a new worker."""
-        _log.error("the IK worker process died; starting a new one")
+    def _check_hung(self) -> None:
+        """Replace a ready worker that has left the job in flight unanswered too long."""
+        job = self._in_flight
+        if job is None or self._ready_at is None:
+            return
+        waited = self._now() - max(self._sent_at, self._ready_at)
+        if waited <= hung_after(job.request):
+            return
+        oplog.ik_worker_hung(waited)
+        process = self._process
+        if process is not None and process.is_alive():
+            process.kill()
+            process.join(KILL_WAIT_S)
+        self._restart("the IK worker hung; starting a new one")
+
+    def _restart(self, why: str) -> None:
+        """The worker died or hung: answer the job in flight as failed and start a new one."""
+        _log.error(why)
         self.restarts += 1
         lost, self._in_flight = self._in_flight, None
         if lost is not None:

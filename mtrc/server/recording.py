@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import re
+import tempfile
 import time
 from collections.abc import Collection, Mapping
 from datetime import UTC, datetime
@@ -17,12 +18,35 @@ from pathlib import Path
 from typing import Any, Final
 
 from mtrc import __version__
+from mtrc.errors import ConfigError
 from mtrc.touch.log import TouchLogWriter
 
 _log = logging.getLogger(__name__)
 
 LOG_NAME: Final = re.compile(r"^session-\d{8}-\d{6}-\d{4,}(-\d+)?\.jsonl$")
 """The names of session logs, the only files retention ever deletes."""
+
+
+def check_record_dir(directory: Path) -> None:
+    """Make sure session logs can be written into ``directory`` (created when missing) by
+    writing and deleting a probe file there.
+
+    Raises:
+        ConfigError: it is a file, cannot be created, or is not writable (one line naming it,
+            for ``mtrc serve --record``).
+    """
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise ConfigError(f"--record {directory}: not a directory (session logs go into one)")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=directory, prefix=".mtrc-probe-"):
+            pass
+    except OSError as error:
+        why = error.strerror or str(error)
+        raise ConfigError(
+            f"--record {directory}: cannot write session logs there ({why})"
+        ) from None
 
 
 class Recorder:

@@ -87,11 +87,13 @@ from mtrc.control.synergy_modes import SynergyControl, SynergyUpdate
 from mtrc.errors import MtrcError, RefusedError
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
+from mtrc.kinematics.request import IKErrorCode
 from mtrc.names import ARM_JOINTS
 from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
 from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.sim import SimulatedRobot
+from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
 from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
@@ -128,6 +130,12 @@ __all__ = [
 
 HEARTBEAT_TIMEOUT_S: Final = 0.25
 """The robot stops when the controller's heartbeats stop for this long [s] (PROTOCOL.md)."""
+
+STALLED_DETAIL: Final = (
+    "the IK solver did not answer in time (a stalled machine or a hung worker, which is "
+    "replaced); the robot holds its targets"
+)
+"""``state.ik.detail`` of error code 3."""
 
 NO_SYNERGY_DATA: Final = "no synergy data: run `mtrc synergies build`"
 """The error detail of the synergy screens when no synergy files are there."""
@@ -245,6 +253,15 @@ def load_synergies(
         return {}, f"{NO_SYNERGY_DATA} ({error.detail})"
 
 
+def _with_detail(status: Mapping[str, Any]) -> dict[str, Any]:
+    """``state.ik`` with a sentence for a stalled or hung solver (error code 3) when the
+    control gave none."""
+    out = dict(status)
+    if out.get("error_code") == int(IKErrorCode.STALLED):
+        out.setdefault("detail", STALLED_DETAIL)
+    return out
+
+
 def _problem(backend: RobotBackend) -> str | None:
     """A bridge's connection problem in words (its ``problem``), None while all is well (and
     for backends without one, such as the simulated robot)."""
@@ -300,8 +317,9 @@ class Runtime:
             self.model, settings.fingertips, settings.arm, settings.gesture
         )
         self._mode: str | None = None
-        self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK()
+        self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK(now=clock.now)
         self._ik_status: dict[str, Any] | None = None
+        self._ik_streak = oplog.IKStreak()
         self._rate_hz = float(settings.axes.rate_hz)
         self._t0: float | None = None
         self._ticks = 0
@@ -383,7 +401,8 @@ class Runtime:
                 control = self._arm if answer.job.owner == "arm" else self._fingertips
                 decision = control.judge(answer, self._robot_state())
                 if decision.status is not None:
-                    self._ik_status = decision.status
+                    self._ik_status = _with_detail(decision.status)
+                    self._ik_streak.note(self._ik_status)
                 if decision.targets is not None and self._accepting():
                     self.axes.set_targets(decision.targets)
                 if decision.job is not None:
@@ -464,6 +483,9 @@ class Runtime:
         """Stop the robot if the controller's heartbeats have stopped by ``now``."""
         deadline = self._beat_deadline()
         if deadline is not None and now >= deadline:
+            oplog.interlock_dropped(
+                f"heartbeat timeout (none for {HEARTBEAT_TIMEOUT_S * 1000.0:.0f} ms)"
+            )
             self._release()
 
     def _release(self) -> None:
@@ -562,6 +584,8 @@ class Runtime:
             self.axes.set_interlock(True)
             self._last_beat = now
         else:
+            if self.axes.interlock_engaged:
+                oplog.interlock_dropped("released by the controller")
             self._halt()
 
     def _pointers(self, message: Pointers, now: float) -> None:

@@ -15,13 +15,19 @@ Rules (PROTOCOL.md "Websocket"):
   the robot at once. A controller that had sent a ``client_id`` keeps its lease for
   ``reconnect_s``: a new socket whose ``hello`` carries that id gets it back, anyone else is
   refused meanwhile.
-- Each frame costs a token of the session's ``RateLimiter``; refused frames get one
-  ``rate_limited`` error per run, and a flood (``flood_messages`` refusals in a row) closes the
-  socket with 1008. Frames longer than ``MAX_FRAME_BYTES`` are refused (``bad_message``); far
-  longer ones (``HARD_MAX_FRAME_BYTES``) close the socket with 1009.
-- Every frame is recorded: valid messages as received with ``rt``, the rest (malformed, refused
-  for the rate, or an observer's robot command) as ``invalid`` lines, which replay skips, so a
-  log replays what the Runtime actually received.
+- Each frame costs a token of the session's ``RateLimiter``; refused frames are dropped
+  unread, get one ``rate_limited`` error per run and are counted (``DropTally``); a connection
+  sending more than twice its rate over one second (``FloodWatch``) is closed with 1008, whatever
+  its role. Frames longer than ``MAX_FRAME_BYTES`` are refused (``bad_message``); far longer
+  ones (``HARD_MAX_FRAME_BYTES``) close the socket with 1009.
+- Before a session's first valid ``hello``, every other message gets ``bad_message`` ("hello
+  first") and changes nothing, so every recorded log starts with ``hello`` and replays.
+- Every frame is recorded: valid messages as received with ``rt``, the rest (malformed, before
+  ``hello``, or an observer's robot command) as ``invalid`` lines, which replay skips, so a log
+  replays what the Runtime actually received; frames dropped for the rate as one ``invalid``
+  summary line per second. A recording that fails (disk full) stops: the session goes on
+  unrecorded, the page gets an ``error`` frame (``recording_stopped``) and ``state.recording``
+  says why; the operator log says so once.
 
 Times: ``now`` in seconds [s] on the server's clock; ``t``, ``rt`` and ``ack_t`` in ms.
 """
@@ -30,6 +36,8 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import contextlib
+import errno
 import logging
 import math
 from collections.abc import Callable, Mapping
@@ -37,7 +45,8 @@ from dataclasses import dataclass
 from typing import Any, Final, Literal, Protocol
 
 from mtrc.errors import BadMessageError, MtrcError, RefusedError
-from mtrc.server.limits import RateLimiter
+from mtrc.server import oplog
+from mtrc.server.limits import FLOOD_WINDOW_S, DropTally, FloodWatch, RateLimiter
 from mtrc.server.recording import Recorder
 from mtrc.server.wire import StateFrame, dumps
 from mtrc.touch.log import TouchLogWriter
@@ -83,6 +92,12 @@ class RateLimitedError(MtrcError):
     code = "rate_limited"
 
 
+class RecordingStoppedError(MtrcError):
+    """The session's touch log could not be written; the session goes on unrecorded."""
+
+    code = "recording_stopped"
+
+
 class RuntimeLike(Protocol):
     """What the hub needs of ``mtrc.server.runtime.Runtime``."""
 
@@ -106,7 +121,6 @@ class Limits:
 
     rate_hz: float = 400.0
     burst: int = 400
-    flood: int = 400
     reconnect_s: float = 10.0
 
 
@@ -131,17 +145,36 @@ class Session:
         hello: its latest valid ``hello``.
         ack_t: the ``t`` of its latest heartbeat [ms].
         log: its touch log, or None when recording is off.
+        recording_detail: why it is not recorded (a sentence), None while it is.
+        remote: the peer's address, ``host:port``, if known.
+        last_seen: when its latest frame arrived [s], None before any.
     """
 
-    def __init__(self, number: int, link: Link, log: TouchLogWriter | None, limits: Limits):
+    def __init__(
+        self,
+        number: int,
+        link: Link,
+        log: TouchLogWriter | None,
+        limits: Limits,
+        *,
+        remote: str | None = None,
+        recording_detail: str | None = None,
+    ):
         self.number = number
         self.link = link
         self.log = log
+        self.remote = remote
+        self.recording_detail = recording_detail
+        if log is None and recording_detail is None:
+            self.recording_detail = "this server does not record sessions"
         self.role: Role = "observer"
         self.client_id: str | None = None
         self.hello: Hello | None = None
         self.ack_t: float | None = None
-        self.limiter = RateLimiter(limits.rate_hz, limits.burst, limits.flood)
+        self.last_seen: float | None = None
+        self.limiter = RateLimiter(limits.rate_hz, limits.burst)
+        self.flood = FloodWatch(limits.rate_hz)
+        self.dropped = DropTally()
         self.closed = False
         self._outbox: collections.deque[str] = collections.deque()
         self._state: str | None = None
@@ -197,14 +230,54 @@ class Session:
         if self.log is not None:
             self._safely(lambda log: log.write_invalid(raw, why, rt_ms))
 
+    def record_dropped(self, now: float, *, final: bool = False) -> None:
+        """Write the summary of the frames dropped for the rate if one is due (once per
+        second), or whatever is counted when ``final`` (the session ends)."""
+        if not (final or self.dropped.due(now)):
+            return
+        summary = self.dropped.take(now)
+        if summary is not None:
+            self.record_invalid(summary[0], summary[1], now * 1000.0)
+
+    def recording(self) -> dict[str, Any]:
+        """``state.recording``: ``{on, detail}``."""
+        return {"on": self.log is not None, "detail": self.recording_detail}
+
+    def close_log(self) -> None:
+        """Close the touch log; a failure to write its last bytes (a full disk) is ignored."""
+        log, self.log = self.log, None
+        if log is not None:
+            with contextlib.suppress(OSError, ValueError):
+                log.close()
+
     def _safely(self, write: Callable[[TouchLogWriter], None]) -> None:
+        """Write a line; on failure stop recording (once): the session goes on unrecorded,
+        the page is told in an ``error`` frame and ``state.recording``, the operator log says
+        so."""
         assert self.log is not None
         try:
             write(self.log)
         except (OSError, ValueError) as error:
-            _log.error("session %d: recording stopped: %s", self.number, error)
-            self.log.close()
-            self.log = None
+            why = _why_unwritable(error)
+            self.close_log()
+            self.recording_detail = f"recording stopped: {why}; this session is not recorded"
+            oplog.recording_stopped(self.number, why)
+            self.send_error(
+                RecordingStoppedError(
+                    f"recording stopped ({why}); the session goes on unrecorded, "
+                    "the robot is not affected"
+                ),
+                None,
+            )
+
+
+def _why_unwritable(error: Exception) -> str:
+    """A touch-log write error in words."""
+    if isinstance(error, OSError) and error.errno == errno.ENOSPC:
+        return "the disk is full"
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror.lower()
+    return str(error) or type(error).__name__
 
 
 class Hub:
@@ -244,14 +317,20 @@ class Hub:
         """A new session (observer) for an accepted socket; its ``welcome`` is queued."""
         self._count += 1
         log = None
+        detail = None
         if self.recorder is not None:
             try:
                 log = self.recorder.open(remote)
                 self.recorder.prune(keep=self._open_logs() | {log.path})
             except OSError as error:
-                _log.error("cannot record session %d: %s", self._count, error)
-        session = Session(self._count, link, log, self.limits)
+                why = _why_unwritable(error)
+                detail = f"cannot record this session: {why}"
+                oplog.recording_stopped(self._count, why)
+        session = Session(
+            self._count, link, log, self.limits, remote=remote, recording_detail=detail
+        )
         self.sessions.append(session)
+        oplog.connected(session.number, remote, session.role)
         welcome = {
             "type": "welcome",
             **self.runtime.welcome(),
@@ -261,22 +340,43 @@ class Hub:
         session.send(dumps(welcome))
         return session
 
-    def close(self, session: Session) -> None:
-        """The session's socket closed: a controller's loss stops the robot at once."""
+    def close(self, session: Session, *, abnormal: bool = False) -> None:
+        """The session's socket closed: a controller's loss stops the robot at once.
+
+        A controller that had sent a ``client_id`` keeps its lease for ``reconnect_s``: from
+        now after a closing handshake, from its last frame when the socket died without one
+        (``abnormal``: a frozen page found by the keepalive pings, a reset connection), so a
+        frozen page holds the lease no longer than a closed one.
+        """
         if session.closed:
             return
         session.closed = True
         session._wake.set()
         if session in self.sessions:
             self.sessions.remove(session)
+        now = self.now()
+        role = session.role
         if self.controller is session:
-            now = self.now()
             self.controller = None
-            if session.client_id is not None and self.limits.reconnect_s > 0:
-                self._kept = (session.client_id, now + self.limits.reconnect_s)
-            self._lost(now)
-        if session.log is not None:
-            session.log.close()
+            self._keep_for_reconnection(session, now, abnormal)
+            self._lost(now, "the controller's socket closed")
+        session.record_dropped(now, final=True)
+        session.close_log()
+        oplog.disconnected(session.number, session.remote, role)
+
+    def _keep_for_reconnection(self, session: Session, now: float, abnormal: bool) -> None:
+        since = now
+        if abnormal and session.last_seen is not None:
+            since = min(now, session.last_seen)
+        until = since + self.limits.reconnect_s
+        if session.client_id is None or until <= now:
+            oplog.lease(session.number, "ended with its socket; the lease is free")
+            return
+        self._kept = (session.client_id, until)
+        oplog.lease(
+            session.number,
+            f"ended with its socket; kept {until - now:.0f} s for its page to reconnect",
+        )
 
     def hold(self) -> None:
         """Stop the robot (if anyone controlled it) and refuse the lease from now on: the
@@ -286,7 +386,8 @@ class Hub:
         controller, self.controller = self.controller, None
         if controller is not None:
             controller.role = "observer"
-            self._lost(self.now())
+            oplog.lease(controller.number, "taken away: the server is shutting down")
+            self._lost(self.now(), "the server is shutting down")
 
     def shutdown(self) -> None:
         """Server shutdown: the robot is held, every session ends."""
@@ -306,10 +407,13 @@ class Hub:
         if size > HARD_MAX_FRAME_BYTES:
             session.record_invalid(raw, f"frame of {size} bytes closed the connection", rt_ms)
             return Verdict(CLOSE_TOO_BIG, "frame too big")
+        if session.flood.note(now):
+            session.dropped.add(raw, now)
+            oplog.flood_closed(session.number, session.flood.limit, FLOOD_WINDOW_S)
+            return Verdict(CLOSE_POLICY, "message flood")
         if not session.limiter.allow(now):
-            session.record_invalid(raw, "rate_limited: dropped", rt_ms)
-            if session.limiter.flooding:
-                return Verdict(CLOSE_POLICY, "message flood")
+            session.dropped.add(raw, now)
+            session.record_dropped(now)
             if session.limiter.refused_in_a_row == 1:
                 session.send_error(
                     RateLimitedError(
@@ -319,6 +423,8 @@ class Hub:
                     None,
                 )
             return KEEP_OPEN
+        session.last_seen = now
+        session.record_dropped(now)
         try:
             if binary:
                 raise BadMessageError("frames must be JSON text, not binary", ref=None)
@@ -327,6 +433,14 @@ class Hub:
         except BadMessageError as error:
             session.record_invalid(raw, error.detail, rt_ms)
             session.send_error(error, None)
+            return KEEP_OPEN
+        if session.hello is None and not isinstance(message, Hello):
+            first = BadMessageError(
+                f"hello first: a {message.type} before this connection's hello changes nothing",
+                ref=message.type,
+            )
+            session.record_invalid(raw, f"bad_message: {first.detail}", rt_ms)
+            session.send_error(first, message.type)
             return KEEP_OPEN
         if session is not self.controller and message.type not in OBSERVER_TYPES:
             refusal = NotControllerError(
@@ -359,7 +473,8 @@ class Hub:
                 self.controller = None
                 session.role = "observer"
                 self._kept = None
-                self._lost(now)
+                oplog.lease(session.number, "given up")
+                self._lost(now, "the controller gave up the lease")
         elif isinstance(message, Heartbeat):
             session.ack_t = message.t
             if session is self.controller:
@@ -415,18 +530,26 @@ class Hub:
         self.controller = session
         session.role = "controller"
         self._kept = None
+        oplog.lease(session.number, f"granted (client {session.remote or 'unknown'})")
         if session.hello is not None:
             try:
                 self._handle(session.hello, now)
             except MtrcError as error:
                 session.send_error(error, "hello")
 
-    def _lost(self, now: float) -> None:
+    def _lost(self, now: float, cause: str) -> None:
+        """The controller is gone (``cause`` in words): the robot stops at once."""
         self._poll(now)
+        try:
+            engaged = bool(self.runtime.state().get("interlock"))
+        except Exception:
+            engaged = False
         try:
             self.runtime.controller_lost(now)
         except Exception:  # the robot must stop; a failure here is logged loudly
             _log.exception("stopping the robot after the controller left failed")
+        if engaged:
+            oplog.interlock_dropped(cause)
 
     def _open_logs(self) -> set[Any]:
         return {s.log.path for s in self.sessions if s.log is not None}
@@ -440,5 +563,5 @@ class Hub:
         frame = StateFrame(self.runtime.state())
         for session in self.sessions:
             ack = session.ack_t if session.ack_t is None or math.isfinite(session.ack_t) else None
-            session.offer_state(frame.for_client(session.role, ack))
+            session.offer_state(frame.for_client(session.role, ack, session.recording()))
         return frame

@@ -58,12 +58,18 @@ class StateFrame:
     """
 
     def __init__(self, fields: Mapping[str, Any]) -> None:
-        body = {key: value for key, value in fields.items() if key not in ("role", "ack_t")}
+        body = {
+            key: value for key, value in fields.items() if key not in ("role", "ack_t", "recording")
+        }
         body["type"] = "state"
         self.fields = body
         self._head = dumps(body)[:-1]
 
-    def for_client(self, role: str, ack_t: float | None) -> str:
-        """The frame for a client with ``role`` whose last heartbeat had ``t`` = ``ack_t`` [ms]."""
+    def for_client(
+        self, role: str, ack_t: float | None, recording: Mapping[str, Any] | None = None
+    ) -> str:
+        """The frame for a client with ``role`` whose last heartbeat had ``t`` = ``ack_t`` [ms],
+        with its session's ``recording`` (``{on, detail}``) when given."""
         ack = "null" if ack_t is None or not math.isfinite(ack_t) else repr(float(ack_t))
-        return f'{self._head},"role":"{role}","ack_t":{ack}}}'
+        tail = "" if recording is None else f',"recording":{dumps(recording)}'
+        return f'{self._head},"role":"{role}","ack_t":{ack}{tail}}}'

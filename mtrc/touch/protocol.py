@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Annotated, Any, Final, Literal, TypeAlias
 
@@ -544,7 +545,8 @@ def decode_frame(raw: str | bytes, *, max_bytes: int = MAX_FRAME_BYTES) -> Any:
     accepts, so validation names the field that holds one.
 
     Raises:
-        BadMessageError: longer than ``max_bytes``, not UTF-8, or not JSON (``ref`` None).
+        BadMessageError: longer than ``max_bytes``, not UTF-8, not JSON, or holding an integer
+            too long to convert (over 4300 digits) (``ref`` None).
     """
     if isinstance(raw, bytes | bytearray):
         if len(raw) > max_bytes:
@@ -568,6 +570,12 @@ def decode_frame(raw: str | bytes, *, max_bytes: int = MAX_FRAME_BYTES) -> Any:
         ) from None
     except RecursionError:
         raise BadMessageError("frame is not valid JSON (nested too deeply)", ref=None) from None
+    except ValueError:  # an integer of more digits than Python converts
+        raise BadMessageError(
+            f"frame is not valid JSON (an integer longer than {sys.get_int_max_str_digits()} "
+            "digits)",
+            ref=None,
+        ) from None
 
 
 def validate_client_object(obj: Any) -> ClientMessage:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
-from test_app_harness import TOKEN, Talk, make_app, stopped, targets, ws_url
+from test_app_harness import HELLO, TOKEN, Talk, make_app, stopped, targets, ws_url
 
 from mtrc.touch.protocol import MAX_FRAME_BYTES
 
@@ -44,7 +44,7 @@ BAD_FRAMES = {
 @pytest.fixture
 def client(tmp_path: Path) -> Iterator[TestClient]:
     with TestClient(
-        make_app(tmp_path, message_burst=60, message_rate_hz=60, flood_messages=40)
+        make_app(tmp_path, message_burst=60, message_rate_hz=60)
     ) as c:
         yield c
 
@@ -121,6 +121,7 @@ def test_rate_limit_answers_with_an_error_and_keeps_the_socket(client: TestClien
     """A burst beyond the rate limit gets one `rate_limited` error; the socket stays open."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
+        talk.send(HELLO)
         for _ in range(75):
             ws.send_text('{"type": "heartbeat", "t": 1}')
         assert talk.error()["code"] == "rate_limited"

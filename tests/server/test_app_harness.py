@@ -58,8 +58,10 @@ class Talk:
         self.t = 0.0
         self.errors: list[State] = []
         self.welcome = self.next_of("welcome")
+        self.said_hello = False
 
     def send(self, message: dict[str, Any]) -> float:
+        self.said_hello = self.said_hello or message.get("type") == "hello"
         self.t += 1.0
         self.ws.send_text(json.dumps({"t": self.t, **message}))
         return self.t
@@ -92,7 +94,10 @@ class Talk:
         raise AssertionError("no state satisfied the condition")
 
     def fresh_state(self) -> State:
-        """A state that reflects everything sent so far (it echoes a new heartbeat)."""
+        """A state that reflects everything sent so far (it echoes a new heartbeat; a page
+        that has not said hello says it first: nothing else counts before it)."""
+        if not self.said_hello:
+            self.send(HELLO)
         beat = self.send({"type": "heartbeat"})
         return self.state_where(lambda s: s["ack_t"] == beat)
 

@@ -59,6 +59,7 @@ def test_heartbeat_is_acknowledged_for_latency(client: TestClient) -> None:
     """The state's `ack_t` echoes the `t` of this client's latest heartbeat, observer or not."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
+        talk.send(HELLO)
         beat = talk.send({"type": "heartbeat"})
         assert talk.state_where(lambda s: s["ack_t"] == beat)["role"] == "observer"
 
@@ -275,6 +276,7 @@ def test_speed_scale_from_the_controller_only(client: TestClient) -> None:
         controller.send({"type": "speed_scale", "value": 0.3})
         seen = observer.state_where(lambda s: s["speed_scale"]["value"] == 0.3)
         assert seen["speed_scale"] == {"value": 0.3, "max": 1.0}
+        observer.send(HELLO)
         observer.send({"type": "speed_scale", "value": 0.05})
         error = observer.error()
         assert (error["code"], error["ref"]) == ("not_controller", "speed_scale")

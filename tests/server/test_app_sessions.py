@@ -52,9 +52,13 @@ def test_kept_lease_expires(tmp_path: Path) -> None:
 
 def test_session_is_recorded_as_a_replayable_touch_log(tmp_path: Path) -> None:
     """Every frame is in the session's log, line by line as it arrives: valid messages with
-    `rt`, malformed ones and an observer's commands as `invalid` lines; the log reads back."""
+    `rt`, malformed ones, a message before `hello` and an observer's commands as `invalid` lines;
+    the log reads back."""
     with TestClient(make_app(tmp_path)) as client, client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
+        talk.send({"type": "stop"})  # before hello: refused
+        assert "hello first" in talk.error()["detail"]
+        talk.send(HELLO)
         talk.send({"type": "stop"})  # as an observer: refused
         talk.error()
         talk.control()
@@ -70,11 +74,12 @@ def test_session_is_recorded_as_a_replayable_touch_log(tmp_path: Path) -> None:
     assert header is not None and header["mtrc"] and header["created"]
     entries = list(read_touch_log(logs[0]))
     kinds = [e.message.type if e.message else "invalid" for e in entries]
-    assert kinds[:4] == ["invalid", "hello", "control", "invalid"]
+    assert kinds[:6] == ["invalid", "hello", "invalid", "hello", "control", "invalid"]
     assert "mode" in kinds and "heartbeat" in kinds
     invalid = [e.invalid for e in entries if e.invalid is not None]
-    assert invalid[0].error.startswith("not_controller")
-    assert "not valid JSON" in invalid[1].error
+    assert invalid[0].error.startswith("bad_message: hello first")
+    assert invalid[1].error.startswith("not_controller")
+    assert "not valid JSON" in invalid[2].error
     assert all(e.rt is not None for e in entries if e.message is not None)
     lines = [json.loads(line) for line in logs[0].read_text().splitlines()]
     assert lines[2]["type"] == "hello" and lines[2]["width"] == HELLO["width"]

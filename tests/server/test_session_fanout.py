@@ -10,6 +10,8 @@ from typing import Any
 from mtrc.server.session import OUTBOX_LIMIT, Hub
 from mtrc.touch.protocol import ClientMessage
 
+HELLO = '{"type": "hello", "t": 0, "v": 1, "width": 1000, "height": 700, "px_per_mm": 4, "dpr": 1}'
+
 
 class CountingRuntime:
     """A stand-in Runtime whose state counts the broadcasts."""
@@ -99,10 +101,12 @@ def test_observer_heartbeats_do_not_reach_the_runtime() -> None:
         runtime = CountingRuntime()
         hub = Hub(runtime, lambda: 1.0)
         observer, controller = hub.open(Link()), hub.open(Link())
+        for session in (observer, controller):
+            hub.receive(session, HELLO)
         hub.receive(controller, '{"type": "control", "t": 1, "take": true}')
         hub.receive(observer, '{"type": "heartbeat", "t": 7}')
         hub.receive(controller, '{"type": "heartbeat", "t": 9}')
-        assert runtime.handled == ["heartbeat"]
+        assert runtime.handled == ["hello", "heartbeat"]  # the controller's, at the grant
         assert (observer.ack_t, controller.ack_t) == (7, 9)
         hub.close(controller)
         assert runtime.lost == 1
