@@ -34,7 +34,6 @@ def configure(level: int = logging.INFO) -> None:
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     root.addHandler(handler)
     root.setLevel(level)
-    root.propagate = False
 
 
 def connected(number: int, remote: str | None, role: str) -> None:

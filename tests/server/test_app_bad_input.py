@@ -43,9 +43,7 @@ BAD_FRAMES = {
 
 @pytest.fixture
 def client(tmp_path: Path) -> Iterator[TestClient]:
-    with TestClient(
-        make_app(tmp_path, message_burst=60, message_rate_hz=60)
-    ) as c:
+    with TestClient(make_app(tmp_path, message_burst=60, message_rate_hz=60)) as c:
         yield c
 
 
