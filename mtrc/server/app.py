@@ -55,6 +55,8 @@ WS_PING_TIMEOUT_S: Final = 4.0
 """A socket whose pong is this late [s] is closed (uvicorn's ``ws_ping_timeout``): a frozen page
 that never closes its socket is found within interval + timeout = 7 s (PROTOCOL.md: its lease
 returns within 12 s)."""
+YIELD_EVERY: Final = 32
+"""A session's receive loop yields to the event loop after this many frames."""
 NO_CLOSE_FRAME: Final = frozenset({1005, 1006})
 """Disconnect codes of a socket that ended without a closing handshake."""
 WEB_DIR: Final = Path(__file__).resolve().parents[2] / "web"
@@ -336,7 +338,8 @@ def _socket_allowed(websocket: WebSocket, token: str, *, cookie: bool = True) ->
 
 
 async def _run_session(websocket: WebSocket, hub: Hub) -> None:
-    """One session: receive frames until the socket closes; a second task sends."""
+    """One session: receive frames until the socket closes (yielding to the loop every
+    ``YIELD_EVERY`` frames); a second task sends."""
     client = websocket.client
     remote = f"{client.host}:{client.port}" if client else None
     session = hub.open(websocket, remote)
@@ -344,6 +347,7 @@ async def _run_session(websocket: WebSocket, hub: Hub) -> None:
     close_code: int | None = None
     reason = ""
     abnormal = False
+    handled = 0
     try:
         while True:
             frame = await websocket.receive()
@@ -358,6 +362,12 @@ async def _run_session(websocket: WebSocket, hub: Hub) -> None:
             if verdict.close_code is not None:
                 close_code, reason = verdict.close_code, verdict.reason
                 break
+            handled += 1
+            if handled % YIELD_EVERY == 0:
+                # queued frames are received without a pause: let the other sessions and the
+                # drive task (the heartbeat watchdog) run, so that one client's backlog never
+                # delays another's heartbeats for long
+                await asyncio.sleep(0)
     except WebSocketDisconnect:
         pass
     except Exception:

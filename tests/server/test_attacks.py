@@ -55,7 +55,7 @@ def test_a_flood_is_closed_with_1008_and_the_controller_keeps_its_interlock(
     with on_uvicorn(make_app(tmp_path)) as port, page_on(port, TOKEN) as controller:
         controller.take_control()
         controller.engage()
-        engaged_from = len(controller.states)
+        engaged_from, beats_from = len(controller.states), len(controller.rtt_ms)
         flood = subprocess.run(
             [sys.executable, str(HERE / "flooder.py"), str(port), TOKEN],
             capture_output=True,
@@ -67,7 +67,12 @@ def test_a_flood_is_closed_with_1008_and_the_controller_keeps_its_interlock(
         seen = len(controller.states)
         assert wait_for(lambda: len(controller.states) > seen + 10)  # it goes on afterwards
         during = controller.states[engaged_from:]
-        print(f"\ncontroller heartbeat round trip p50 {controller.rtt_p50():.1f} ms")
+        rtt = sorted(controller.rtt_ms[beats_from:])
+        print(  # a figure for the report, not an assertion (it depends on the machine)
+            f"\nflood of {result['sent']} frames closed after {result['seconds']:.2f} s; "
+            f"controller heartbeat round trip p50 {rtt[len(rtt) // 2]:.1f} ms, "
+            f"max {rtt[-1]:.1f} ms over {len(rtt)} heartbeats meanwhile"
+        )
         assert controller.close_code is None
     assert result["code"] == 1008, flood.stderr
     assert all(state["interlock"] for state in during), "the controller was dropped"
@@ -248,9 +253,17 @@ def test_a_hung_ik_worker_is_reported_and_replaced_and_the_arm_follows_again(
             page.send("arm", step=[0.0, 0.0, -0.01])
             failed = page.wait_state(lambda s: (s["ik"] or {}).get("error_code") == 3, "ik 3")
             assert wait_for(lambda: bool(_ik_workers() - {worker})), "no new worker"
-            before = page.wait_state(lambda s: bool((s["ik"] or {}).get("ok")), "IK ok again")
-            page.send("arm", step=[0.01, 0.0, 0.0])
-            moved = page.wait_state(lambda s: _arm_moved(before, s), "the arm following again")
+            before = page.wait_state(lambda s: True, "a state")
+            sign = [1.0]
+
+            def follows() -> bool:  # a step now and then, until the arm moves with IK ok
+                sign[0] = -sign[0]
+                page.send("arm", step=[0.01 * sign[0], 0.0, 0.0])
+                return wait_for(lambda: _follows(before, page.state), timeout=2.0)
+
+            assert wait_for(follows, timeout=WAIT_S), "the arm never followed again"
+            moved = page.state
+            assert moved is not None
         finally:
             if worker in _ik_workers():
                 os.kill(worker, signal.SIGKILL)
@@ -259,7 +272,9 @@ def test_a_hung_ik_worker_is_reported_and_replaced_and_the_arm_follows_again(
     assert moved["interlock"] and moved["ik"]["ok"]
 
 
-def _arm_moved(before: State, now: State) -> bool:
-    """Some arm joint's target changed by more than 1 mrad since ``before``."""
+def _follows(before: State, now: State | None) -> bool:
+    """IK answers ok and some arm joint's target moved by more than 1 mrad since ``before``."""
+    if now is None or not (now["ik"] or {}).get("ok"):
+        return False
     old, new = targets(before), targets(now)
     return any(abs(new[name] - old[name]) > 1e-3 for name in old if name.startswith("lwr_arm"))
