@@ -6,12 +6,19 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
+import signal
+import socket
 import statistics
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
+import httpx
 import uvicorn
 from fastapi import FastAPI
 from websockets.exceptions import ConnectionClosed
@@ -34,6 +41,41 @@ def wait_for(condition: Callable[[], bool], timeout: float = WAIT_S, period: flo
             return True
         time.sleep(period)
     return condition()
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@contextlib.contextmanager
+def mtrc_serve(tmp_path: Path, token: str, **env: str) -> Iterator[tuple[int, Path, Path]]:
+    """`mtrc serve` as a process on a free loopback port; yields its port, stdout and stderr
+    files (read them after the block: the server is stopped by SIGTERM on the way out)."""
+    port = free_port()
+    out, err = tmp_path / "serve.stdout", tmp_path / "serve.stderr"
+    argv = [sys.executable, "-m", "mtrc.cli", "serve", "--host", "127.0.0.1", "--port", str(port)]
+    argv += ["--token", token, "--no-viewer", "--record", str(tmp_path / "logs")]
+    with open(out, "w") as stdout, open(err, "w") as stderr:
+        process = subprocess.Popen(argv, stdout=stdout, stderr=stderr, env={**os.environ, **env})
+    try:
+
+        def ready() -> bool:
+            assert process.poll() is None, err.read_text()
+            with contextlib.suppress(httpx.HTTPError):
+                return httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=2).is_success
+            return False
+
+        assert wait_for(ready, timeout=120), "mtrc serve did not get ready"
+        yield port, out, err
+    finally:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
 
 
 @contextlib.contextmanager

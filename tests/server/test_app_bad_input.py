@@ -115,16 +115,23 @@ def test_second_would_be_controller_is_refused(client: TestClient) -> None:
     assert targets(after) == targets(before)
 
 
-def test_rate_limit_answers_with_an_error_and_keeps_the_socket(client: TestClient) -> None:
-    """A burst beyond the rate limit gets one `rate_limited` error; the socket stays open."""
-    with client.websocket_connect(ws_url()) as ws:
+def test_rate_limit_answers_with_an_error_and_keeps_the_socket(tmp_path: Path) -> None:
+    """A burst beyond the rate limit gets one `rate_limited` error; the socket stays open (100
+    frames: beyond a burst of 10 unless they took 1.5 s, below the flood limit of 120 in 1 s)."""
+    app = make_app(tmp_path, message_burst=10, message_rate_hz=60)
+    with TestClient(app) as client, client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.send(HELLO)
-        for _ in range(75):
+        for _ in range(100):
             ws.send_text('{"type": "heartbeat", "t": 1}')
         assert talk.error()["code"] == "rate_limited"
-    with client.websocket_connect(ws_url()) as ws:
-        assert Talk(ws).fresh_state()["type"] == "state"
+        acked = False
+        for _ in range(200):  # the same socket answers again once the bucket has refilled
+            beat = talk.send({"type": "heartbeat"})
+            acked = any(talk.next_of("state")["ack_t"] == beat for _ in range(3))
+            if acked:
+                break
+        assert acked
 
 
 def test_flood_closes_the_socket_and_stops_the_robot(client: TestClient) -> None:

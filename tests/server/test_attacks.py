@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from socket_harness import WAIT_S, Page, State, on_uvicorn, page_on, wait_for
+from socket_harness import WAIT_S, Page, State, mtrc_serve, on_uvicorn, page_on, wait_for
 from test_app_harness import TOKEN, make_app, settings, targets
 
 from mtrc.server import recording
@@ -49,10 +49,14 @@ def replays(log: Path, tmp_path: Path) -> subprocess.CompletedProcess[str]:
 def test_a_flood_is_closed_with_1008_and_the_controller_keeps_its_interlock(
     tmp_path: Path,
 ) -> None:
-    """Another process sends heartbeats as fast as it can: the server closes it with 1008, its
-    dropped frames cost the log a summary line per second (not a line each), and meanwhile the
-    controller's interlock is never dropped."""
-    with on_uvicorn(make_app(tmp_path)) as port, page_on(port, TOKEN) as controller:
+    """Another process sends heartbeats as fast as it can to `mtrc serve` (a process of its
+    own): the server closes it with 1008 and says so in the operator log, its dropped frames
+    cost the log a summary line per second (not a line each), and meanwhile the controller's
+    interlock is never dropped."""
+    with (
+        mtrc_serve(tmp_path, TOKEN) as (port, _, err),
+        page_on(port, TOKEN) as controller,
+    ):
         controller.take_control()
         controller.engage()
         engaged_from, beats_from = len(controller.states), len(controller.rtt_ms)
@@ -76,6 +80,7 @@ def test_a_flood_is_closed_with_1008_and_the_controller_keeps_its_interlock(
         assert controller.close_code is None
     assert result["code"] == 1008, flood.stderr
     assert all(state["interlock"] for state in during), "the controller was dropped"
+    assert "session 2 closed (1008): more than 800 frames in 1 s" in err.read_text()
     flood_log = session_logs(tmp_path)[-1]
     lines = [json.loads(line) for line in flood_log.read_text().splitlines()]
     summaries = [line for line in lines if "frames dropped" in line.get("error", "")]
@@ -254,11 +259,9 @@ def test_a_hung_ik_worker_is_reported_and_replaced_and_the_arm_follows_again(
             failed = page.wait_state(lambda s: (s["ik"] or {}).get("error_code") == 3, "ik 3")
             assert wait_for(lambda: bool(_ik_workers() - {worker})), "no new worker"
             before = page.wait_state(lambda s: True, "a state")
-            sign = [1.0]
 
             def follows() -> bool:  # a step now and then, until the arm moves with IK ok
-                sign[0] = -sign[0]
-                page.send("arm", step=[0.01 * sign[0], 0.0, 0.0])
+                page.send("arm", step=[0.01, 0.0, 0.0])
                 return wait_for(lambda: _follows(before, page.state), timeout=2.0)
 
             assert wait_for(follows, timeout=WAIT_S), "the arm never followed again"

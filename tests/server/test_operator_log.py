@@ -4,20 +4,12 @@ interlock drop with its cause, IK failure streak; never the pairing token."""
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import os
-import signal
-import socket
-import subprocess
-import sys
-from collections.abc import Iterator
 from pathlib import Path
 
-import httpx
 import ifaddr
 import pytest
-from socket_harness import page_on, wait_for
+from socket_harness import mtrc_serve, page_on, wait_for
 
 from mtrc.config import load_settings
 from mtrc.errors import ConfigError
@@ -28,48 +20,13 @@ TOKEN = "operator-log-token-4711"
 PUBLIC = "http://lab-pc.local:8000"
 
 
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
-
-
-@contextlib.contextmanager
-def mtrc_serve(tmp_path: Path, **env: str) -> Iterator[tuple[int, Path, Path]]:
-    """`mtrc serve` as a process on a free loopback port; yields its port, stdout and stderr
-    files (read them after the block: the server is stopped by SIGTERM on the way out)."""
-    port = free_port()
-    out, err = tmp_path / "serve.stdout", tmp_path / "serve.stderr"
-    argv = [sys.executable, "-m", "mtrc.cli", "serve", "--host", "127.0.0.1", "--port", str(port)]
-    argv += ["--token", TOKEN, "--no-viewer", "--record", str(tmp_path / "logs")]
-    with open(out, "w") as stdout, open(err, "w") as stderr:
-        process = subprocess.Popen(argv, stdout=stdout, stderr=stderr, env={**os.environ, **env})
-    try:
-
-        def ready() -> bool:
-            assert process.poll() is None, err.read_text()
-            with contextlib.suppress(httpx.HTTPError):
-                return httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=2).is_success
-            return False
-
-        assert wait_for(ready, timeout=120), "mtrc serve did not get ready"
-        yield port, out, err
-    finally:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
 def test_the_operator_log_names_connections_leases_and_each_interlock_drop(
     tmp_path: Path,
 ) -> None:
     """A page connects, takes the lease, lets its heartbeats lapse, releases the interlock and
     finally closes its socket while holding it: each shows as one line on stderr with its cause,
     and the token appears nowhere in it; the banner shows `server.public_url`."""
-    with mtrc_serve(tmp_path, MTRC_SERVER__PUBLIC_URL=PUBLIC) as (port, out, err):
+    with mtrc_serve(tmp_path, TOKEN, MTRC_SERVER__PUBLIC_URL=PUBLIC) as (port, out, err):
         with page_on(port, TOKEN) as page:
             page.take_control()
             page.engage()
