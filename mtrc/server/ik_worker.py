@@ -22,8 +22,10 @@ response's fields), so nothing but the solver's inputs and outputs is shared.
 
 A hung worker (stopped, deadlocked) is found by ``ProcessIK.answers``: once the worker has said
 it is ready (its model built), a job unanswered for more than ``hung_after`` (1 s for the
-server's jobs) is answered as failed (``STALLED``, error code 3), the worker is killed and a
-new one started; the operator log says so (PROTOCOL.md "Websocket").
+server's jobs) while the worker used no CPU time on it (``/proc/PID/stat``; a worker that is
+merely slow on a loaded machine keeps computing and is given up to ``BUSY_LIMIT_S``) is answered
+as failed (``STALLED``, error code 3), the worker is killed and a new one started; the operator
+log says so (PROTOCOL.md "Websocket").
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing
+import os
 import queue
 import signal
 import threading
@@ -38,6 +41,7 @@ import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
+from pathlib import Path
 from typing import Any, Final, Literal, Protocol
 
 from mtrc.control.arm import IKAnswer, IKJob, Owner
@@ -60,6 +64,11 @@ HUNG_AFTER_S: Final = 1.0
 ``timeout``) gets its guard time plus ``HUNG_MARGIN_S``."""
 HUNG_MARGIN_S: Final = 0.5
 """Time past the solver's wall-clock guard before a job counts as unanswered [s]."""
+BUSY_LIMIT_S: Final = 30.0
+"""A late worker that is still using CPU time (a loaded machine, not a hang) is given up to this
+long [s] before it counts as hung too."""
+CPU_PROGRESS_S: Final = 0.02
+"""CPU time [s] a late worker must have used since the job was sent to count as working."""
 
 KILL_WAIT_S: Final = 0.5
 """How long a killed hung worker is waited for [s] (SIGKILL ends even a stopped process)."""
@@ -193,6 +202,18 @@ def hung_after(request: IKRequest) -> float:
     return max(HUNG_AFTER_S, guard + HUNG_MARGIN_S)
 
 
+def cpu_seconds(pid: int | None) -> float | None:
+    """The CPU time [s] process ``pid`` has used (user + system, from ``/proc``), or None when
+    it cannot be read (no such process, no ``/proc``)."""
+    if pid is None:
+        return None
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _job_to_wire(job: IKJob, number: int) -> dict[str, Any]:
     """``job`` for the pipe, with its ``number`` among the jobs sent (the answer repeats it)."""
     return {
@@ -304,6 +325,8 @@ class ProcessIK:
         self._now = now
         self._sent_at = 0.0
         """When the job in flight was sent [s]."""
+        self._cpu_at_send: float | None = None
+        """The worker's CPU time when the job in flight was sent [s]."""
         self._ready_at: float | None = None
         """When the worker said it was ready [s]; None before (a stand-in may never say)."""
         self._context: Any = multiprocessing.get_context(context)
@@ -352,7 +375,8 @@ class ProcessIK:
             while conn.poll(0):
                 message = conn.recv()
                 if message.get(READY):
-                    self._ready_at = self._now()
+                    self._ready_at = self._now()  # a job in flight counts from here
+                    self._cpu_at_send = cpu_seconds(self._process.pid if self._process else None)
                 elif self._in_flight is not None:
                     self._receive(message)
         except (EOFError, OSError):
@@ -400,6 +424,7 @@ class ProcessIK:
         assert self._conn is not None and self._sender is not None
         self._in_flight = job
         self._sent_at = self._now()
+        self._cpu_at_send = cpu_seconds(self._process.pid if self._process else None)
         self._sent += 1
         self._sender.put(self._conn, _job_to_wire(job, self._sent))
 
@@ -427,8 +452,13 @@ class ProcessIK:
         waited = self._now() - max(self._sent_at, self._ready_at)
         if waited <= hung_after(job.request):
             return
-        oplog.ik_worker_hung(waited)
         process = self._process
+        used = cpu_seconds(process.pid if process else None)
+        start = self._cpu_at_send
+        working = used is not None and start is not None and used - start > CPU_PROGRESS_S
+        if working and waited <= BUSY_LIMIT_S + hung_after(job.request):
+            return  # slow, not hung: it is computing on a loaded machine
+        oplog.ik_worker_hung(waited)
         if process is not None and process.is_alive():
             process.kill()
             process.join(KILL_WAIT_S)
