@@ -171,8 +171,10 @@ class Page:
                 with contextlib.suppress(Exception):
                     self.send("heartbeat", t=t)
 
-    def wait_state(self, check: Callable[[State], bool], what: str) -> State:
-        """The first newest state for which ``check`` holds, within ``WAIT_S``."""
+    def wait_state(
+        self, check: Callable[[State], bool], what: str, timeout: float = WAIT_S
+    ) -> State:
+        """The first newest state for which ``check`` holds, within ``timeout`` [s]."""
         found: list[State] = []
 
         def holds() -> bool:
@@ -182,7 +184,7 @@ class Page:
                 return True
             return False
 
-        if not wait_for(holds):
+        if not wait_for(holds, timeout=timeout):
             raise AssertionError(f"never {what}; errors {self.errors[-3:]}")
         return found[0]
 

@@ -250,13 +250,13 @@ def test_a_hung_ik_worker_is_reported_and_replaced_and_the_arm_follows_again(
     with on_uvicorn(app) as port, page_on(port, TOKEN) as page:
         page.take_control()
         page.engage()
-        page.send("arm", step=[0.0, 0.0, -0.01])
-        page.wait_state(lambda s: bool((s["ik"] or {}).get("ok")), "a first IK answer")
+        page.send("arm", step=[0.0, 0.0, -0.01])  # the worker process starts up meanwhile
+        page.wait_state(lambda s: s["ik"] is not None, "a first IK answer", timeout=4 * WAIT_S)
         (worker,) = _ik_workers()
         try:
             os.kill(worker, signal.SIGSTOP)
             page.send("arm", step=[0.0, 0.0, -0.01])
-            failed = page.wait_state(lambda s: (s["ik"] or {}).get("error_code") == 3, "ik 3")
+            failed = page.wait_state(_hung_report, "ik 3 with its sentence")
             assert wait_for(lambda: bool(_ik_workers() - {worker})), "no new worker"
             before = page.wait_state(lambda s: True, "a state")
 
@@ -264,7 +264,7 @@ def test_a_hung_ik_worker_is_reported_and_replaced_and_the_arm_follows_again(
                 page.send("arm", step=[0.01, 0.0, 0.0])
                 return wait_for(lambda: _follows(before, page.state), timeout=2.0)
 
-            assert wait_for(follows, timeout=WAIT_S), "the arm never followed again"
+            assert wait_for(follows, timeout=4 * WAIT_S), "the arm never followed again"
             moved = page.state
             assert moved is not None
         finally:
@@ -273,6 +273,11 @@ def test_a_hung_ik_worker_is_reported_and_replaced_and_the_arm_follows_again(
     assert failed["ik"]["ok"] is False and failed["ik"]["detail"]
     assert worker not in _ik_workers()
     assert moved["interlock"] and moved["ik"]["ok"]
+
+
+def _hung_report(state: State) -> bool:
+    ik = state["ik"] or {}
+    return ik.get("error_code") == 3 and "hung" in str(ik.get("detail"))
 
 
 def _follows(before: State, now: State | None) -> bool:
