@@ -70,8 +70,6 @@ long [s] before it counts as hung too."""
 CPU_PROGRESS_S: Final = 0.02
 """CPU time [s] a late worker must have used since the job was sent to count as working."""
 
-KILL_WAIT_S: Final = 0.5
-"""How long a killed hung worker is waited for [s] (SIGKILL ends even a stopped process)."""
 
 READY: Final = "ready"
 """The worker's first message, once its model and solver are built: ``{"ready": True}``."""
@@ -460,8 +458,7 @@ class ProcessIK:
             return  # slow, not hung: it is computing on a loaded machine
         oplog.ik_worker_hung(waited)
         if process is not None and process.is_alive():
-            process.kill()
-            process.join(KILL_WAIT_S)
+            process.kill()  # not joined here: the loop must not wait; it is reaped later
         self._restart("the IK worker hung; starting a new one")
 
     def _restart(self, why: str) -> None:
