@@ -97,6 +97,7 @@ from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.robot.sim import SimulatedRobot
+from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
 from mtrc.server.notices import NOT_APPLIED, Notices, clip_detail, edge_detail, ik_detail
 from mtrc.server.wire import json_safe
@@ -335,9 +336,10 @@ class Runtime:
             self.model, settings.fingertips, settings.arm, settings.gesture
         )
         self._mode: str | None = None
-        self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK()
+        self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK(now=clock.now)
         self._ik_status: dict[str, Any] | None = None
         self._notices = Notices()
+        self._ik_streak = oplog.IKStreak()
         self._rate_hz = float(settings.axes.rate_hz)
         self._t0: float | None = None
         self._ticks = 0
@@ -428,6 +430,7 @@ class Runtime:
                     code = int(decision.status.get("error_code", 0))  # type: ignore[call-overload]
                     detail = ik_detail(code, answer.job.owner, self.settings.arm.max_jump_deg)
                     self._ik_status = {**decision.status, "detail": detail}
+                    self._ik_streak.note(self._ik_status)
                 if decision.targets is not None and self._accepting():
                     self.axes.set_targets(decision.targets)
                 if decision.job is not None:
@@ -508,6 +511,9 @@ class Runtime:
         """Stop the robot if the controller's heartbeats have stopped by ``now``."""
         deadline = self._beat_deadline()
         if deadline is not None and now + _TICK_EPS >= deadline:
+            oplog.interlock_dropped(
+                f"heartbeat timeout (none for {HEARTBEAT_TIMEOUT_S * 1000.0:.0f} ms)"
+            )
             self._release()
 
     def _release(self) -> None:
@@ -610,6 +616,8 @@ class Runtime:
             self._last_beat = now
             self._notices.end_run()
         else:
+            if self.axes.interlock_engaged:
+                oplog.interlock_dropped("released by the controller")
             self._halt()
 
     def _pointers(self, message: Pointers, now: float) -> None:
