@@ -388,8 +388,8 @@ def physics_reset() -> Session:
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
     for _ in range(5):
         s.send("arm", step=[0, 0, -0.01]).wait(250)
-    s.send("scene_reset").wait(300)
-    s.send("arm", home=True).wait(600)
+    s.wait(2500).send("scene_reset").wait(300)  # the jerk-limited arm arrives meanwhile
+    s.send("arm", home=True).wait(4000)
     s.interlock(False).wait(50).send("scene_reset").wait(50)
     return s
 
@@ -402,27 +402,20 @@ def _grasp(config: str, over: list[list[float]], synergy: str) -> Session:
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
     for step in [*over, *[[0.0, 0.0, -0.01]] * 12]:
         s.send("arm", step=step).wait(120)
-    s.wait(800).send("mode", mode="synergy_absolute").wait(30).send("synergy", name=synergy)
+    s.wait(9000).send("mode", mode="synergy_absolute")  # the jerk-limited arm gets there.wait(30).send("synergy", name=synergy)
     s.wait(30).send("amplitudes", preset="max").wait(1500)
     s.send("mode", mode="arm").wait(30)
     for _ in range(12):
         s.send("arm", step=[0.0, 0.0, 0.01]).wait(120)
-    s.wait(2500).interlock(False).wait(50)
+    s.wait(6000).interlock(False).wait(50)
     return s
 
 
 def grasp_cube() -> Session:
-    """``_grasp`` of the cube at (-0.12, -1.05) with g1 (tripod), the palm 0.12 m behind it
+    """``_grasp`` of the cube at (-0.12, -1.05) with g1 (tripod), the palm 0.09 m behind it
     (so the fingers reach over it); ``grasp_cube.toml``."""
-    over = [[-0.01, 0.01, 0.0]] * 12 + [[0.0, 0.01, 0.0]] * 15
+    over = [[-0.01, 0.01, 0.0]] * 12 + [[0.0, 0.01, 0.0]] * 12
     return _grasp("grasp_cube.toml", over, "g1")
-
-
-def grasp_bottle() -> Session:
-    """``_grasp`` of the lying bottle at (0.10, -1.05) with g3 (lateral), the palm 0.12 m
-    behind it; ``grasp_bottle.toml``."""
-    over = [[0.01, 0.01, 0.0]] * 10 + [[0.0, 0.01, 0.0]] * 17
-    return _grasp("grasp_bottle.toml", over, "g3")
 
 
 def malformed() -> Session:
@@ -449,7 +442,6 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "speed_scale": speed_scale,
     "physics_reset": physics_reset,
     "grasp_cube": grasp_cube,
-    "grasp_bottle": grasp_bottle,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})

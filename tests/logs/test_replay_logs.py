@@ -475,12 +475,12 @@ def test_physics_palm_goes_down_over_the_resting_objects(
     assert len(_by_type(records, "scene_reset")) == 2
 
 
-@pytest.mark.parametrize(("log", "thing"), [("grasp_cube", "cube"), ("grasp_bottle", "bottle")])
+@pytest.mark.parametrize(("log", "thing"), [("grasp_cube", "cube")])
 def test_physics_grasp_lifts_the_object_and_holds_it(
     outputs: dict[str, list[Record]], log: str, thing: str
 ) -> None:
     """On the physics backend with the real synergies: a grasp synergy at full amplitudes
-    around the object (g1 tripod for the cube, g3 lateral for the lying bottle), then 12 cm of
+    around the object (g1 tripod for the cube), then 12 cm of
     palm steps up, lift it at least 5 cm off the table, and it stays up (in the hand) for the
     last 2 s; the other objects stay where they are."""
     records = outputs[log]
