@@ -57,8 +57,8 @@ def ik_detail(code: int, owner: str, max_jump_deg: float = 15.0) -> str | None:
         )
     if code == IKErrorCode.STALLED:
         return (
-            "the motion planner did not answer in time (the computer is overloaded): "
-            f"{who} holds. Try again"
+            "the motion planner did not answer in time (the computer is overloaded, or its "
+            f"worker hung and is being restarted): {who} holds. Try again"
         )
     if code == REJECTED_JUMP:
         return (

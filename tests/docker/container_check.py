@@ -54,20 +54,13 @@ def run(command: list[str], timeout: float = 900.0, **kwargs: Any) -> str:
     return str(done.stdout)
 
 
-def image_knows_public_url() -> bool:
-    """Whether the image's mtrc has the ``server.public_url`` setting."""
-    code = "from mtrc.config import ServerSettings as S; print('public_url' in S.model_fields)"
-    out = run(["docker", "run", "--rm", "--entrypoint", "python3", IMAGE, "-c", code])
-    return out.strip() == "True"
-
-
 @dataclass
 class Stack:
     """The compose project, started, with the host port its page is published on."""
 
     port: int
     env: dict[str, str]
-    public_url: str | None
+    public_url: str
 
     def compose(self, *args: str) -> str:
         command = [*compose_command(), "-f", str(COMPOSE_FILE), "-p", PROJECT, *args]
@@ -136,13 +129,11 @@ def stack() -> Iterator[Stack]:
     port = free_port()
     env = {**os.environ, "MTRC_PORT": str(port)}
     env.pop("MTRC_SERVER__TOKEN", None)
-    draft = Stack(port, env, None)
-    with _litter():
-        draft.compose("build")
-    public_url = f"http://127.0.0.1:{port}" if image_knows_public_url() else None
-    if public_url is not None:
-        env["MTRC_SERVER__PUBLIC_URL"] = public_url
+    public_url = f"http://127.0.0.1:{port}"
+    env["MTRC_SERVER__PUBLIC_URL"] = public_url
     started = Stack(port, env, public_url)
+    with _litter():
+        started.compose("build")
     started.compose("down", "-v")
     try:
         started.compose("up", "-d")
@@ -209,10 +200,7 @@ def test_printed_url_opens_the_page(stack: Stack) -> None:
     assert urls, stack.logs()
     token = stack.token()
     assert all(url.endswith(f"/?token={token}") for url in urls), urls
-    if stack.public_url is not None:
-        assert urls[0] == f"{stack.public_url}/?token={token}", urls
-    else:
-        print("the image's mtrc has no server.public_url yet: the banner shows", urls[0])
+    assert urls[0] == f"{stack.public_url}/?token={token}", urls
     assert httpx.get(urls[0].replace("localhost", "127.0.0.1"), timeout=30).status_code == 200
 
 

@@ -324,7 +324,8 @@ def test_full_button_enters_full_screen_and_keeps_the_screen_awake(tablet: Table
     assert "screen may sleep" not in status.inner_text()
     tablet.tap_on(page.locator("#btn-fullscreen"), finger=7)
     page.wait_for_function("document.fullscreenElement === null")
-    assert page.locator("#btn-fullscreen").get_attribute("aria-pressed") == "false"
+    # the button follows the fullscreenchange event, which may come a moment later
+    page.wait_for_function("document.querySelector('#btn-fullscreen').ariaPressed === 'false'")
 
 
 def test_a_refused_wake_lock_is_shown_on_the_status_line(tablet: Tablet) -> None:
