@@ -402,7 +402,8 @@ def _grasp(config: str, over: list[list[float]], synergy: str) -> Session:
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
     for step in [*over, *[[0.0, 0.0, -0.01]] * 12]:
         s.send("arm", step=step).wait(120)
-    s.wait(9000).send("mode", mode="synergy_absolute")  # the jerk-limited arm gets there.wait(30).send("synergy", name=synergy)
+    s.wait(9000)  # the jerk-limited arm gets there
+    s.send("mode", mode="synergy_absolute").wait(30).send("synergy", name=synergy)
     s.wait(30).send("amplitudes", preset="max").wait(1500)
     s.send("mode", mode="arm").wait(30)
     for _ in range(12):
