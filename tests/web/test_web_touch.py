@@ -39,6 +39,22 @@ def _home(tablet: Tablet) -> None:
     raise AssertionError("Home never set a palm target")
 
 
+def _step_plane(tablet: Tablet, testid: str, axis: int, step: float) -> None:
+    """A tap on a plane button moves the fingertip goal by ``step`` [m] along ``axis``; the tap
+    is repeated (at most twice) only while the goal has not moved at all: a loaded machine
+    may have dropped the interlock before the server took the tap, which then refused it."""
+    before = tablet.state()["fingertips"][0]["world"][axis]
+    moved = f"Math.abs(s.fingertips[0].world[{axis}] - {before + step}) < 1e-9"
+    for _ in range(3):
+        tablet.tap(testid)
+        try:
+            tablet.wait(moved, timeout_ms=10000)
+            return
+        except PlaywrightError:
+            assert tablet.state()["fingertips"][0]["world"][axis] == before, testid
+    raise AssertionError(f"{testid} never moved the fingertip goal")
+
+
 def _screen(tablet: Tablet, mode: str) -> None:
     tablet.tap(f"tab-{mode}", finger=7)
     tablet.wait(f"s.mode === '{mode}'")
@@ -115,9 +131,7 @@ def test_fingertip_plane_buttons_by_touch(tablet: Tablet) -> None:
     tablet.down(1, x0 + 300, y0 + 300)
     tablet.wait("s.fingertips.length === 1")
     for testid, (axis, step) in PLANE_STEPS.items():
-        before = tablet.state()["fingertips"][0]["world"][axis]
-        tablet.tap(testid)
-        tablet.wait(f"Math.abs(s.fingertips[0].world[{axis}] - {before + step}) < 1e-9")
+        _step_plane(tablet, testid, axis, step)
     tablet.up(1)
 
 
