@@ -2,7 +2,7 @@
 ``mtrc bench pipeline`` the same way).
 
 The task calls ``runtime.poll(now)`` and then waits until the first of: ``runtime.next_due()``
-(the next 100 Hz tick, the heartbeat deadline, the end of a settle lock) and an IK answer
+(the next 100 Hz tick or the end of a settle lock) and an IK answer
 arriving (``runtime.answer_signal()`` turning readable, watched with ``loop.add_reader``), so
 that an accepted answer reaches the AxisManager at once rather than at the next tick. After a
 stall of the loop it lets the frames that arrived meanwhile in before it polls (a heartbeat that
