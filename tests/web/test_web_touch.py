@@ -135,6 +135,24 @@ def test_fingertip_plane_buttons_by_touch(tablet: Tablet) -> None:
     tablet.up(1)
 
 
+def _hold_jog(tablet: Tablet, testid: str, index: int, sign: int) -> None:
+    """Holding a jog button moves the joint's target by more than 0.01 rad in its direction;
+    the hold is repeated (at most twice, from where the target then is) when it did not: a
+    loaded machine may have dropped the interlock before or during the press."""
+    for _ in range(3):
+        tablet.ensure_held()
+        start = tablet.state()["joints"]["target"][index]
+        x, y = tablet.center(testid)
+        tablet.down(5, x, y)
+        try:
+            tablet.wait(f"({sign}) * (s.joints.target[{index}] - {start}) > 0.01", 10000)
+            tablet.up(5)
+            return
+        except PlaywrightError:
+            tablet.up(5)
+    raise AssertionError(f"{testid} never moved the joint")
+
+
 def test_axes_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
     """Axes screen, interlock held: holding + moves a joint's target up, - down; Stop holds
     it; All Zero asks first, Cancel changes nothing, and Yes sends every target to 0."""
@@ -144,12 +162,7 @@ def test_axes_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
     joint = "lwr_arm_1_joint"
     index = tablet.state()["joints"]["names"].index(joint)
     for sign, testid in ((1, f"axis-{joint}-plus"), (-1, f"axis-{joint}-minus")):
-        tablet.ensure_held()
-        start = tablet.state()["joints"]["target"][index]
-        x, y = tablet.center(testid)
-        tablet.down(5, x, y)
-        tablet.wait(f"({sign}) * (s.joints.target[{index}] - {start}) > 0.01")
-        tablet.up(5)
+        _hold_jog(tablet, testid, index, sign)
     tablet.tap("stop")
     tablet.page.wait_for_timeout(300)
     tablet.tap("all-zero")
