@@ -68,6 +68,15 @@ def _bench(args: argparse.Namespace) -> int:
         from mtrc.bench.ik_cost import main as bench_ik_cost
 
         return bench_ik_cost(quick=args.quick)
+    if args.suite == "page":
+        from mtrc.bench.page import main as bench_page
+
+        # --samples: seconds of the hold (default 20, 8 with --quick)
+        return bench_page(quick=args.quick, json_out=args.json, seconds=args.samples)
+    if args.suite == "physics":
+        from mtrc.bench.physics import main as bench_physics
+
+        return bench_physics(quick=args.quick, json_out=args.json)
     if args.suite == "pipeline":
         from mtrc.bench.pipeline import main as bench_pipeline
 
@@ -87,9 +96,12 @@ def _bench(args: argparse.Namespace) -> int:
 def _ik(args: argparse.Namespace) -> int:
     """Solve IK requests, one JSON object per line, writing one response per line, in order.
 
-    A line that is not a valid request gets ``{"ok": false, "error_code": 4, "error": "line N:
-    ..."}`` (5: a goal names an unknown link), so responses stay aligned with requests; blank
-    lines are skipped. After the last line, exit 2 naming the bad lines if there were any.
+    A line that is not a valid request (no goals, a non-finite number or a goal coordinate
+    beyond ``MAX_COORDINATE_M`` among them) gets ``{"ok": false, "error_code": 4, "error": "line
+    N: ..."}`` (5: a goal names an unknown link), so responses stay aligned with requests; an
+    answer that is not finite gets ``{"ok": false, "error_code": 1, "error": ...}``. Blank lines
+    are skipped. After the last line, exit 2 naming the bad lines if there were any. Nothing
+    non-finite is ever written (``allow_nan=False``).
     """
     import contextlib
     import json
@@ -120,7 +132,14 @@ def _ik(args: argparse.Namespace) -> int:
                 continue
             try:
                 request = IKRequest.model_validate_json(line)
-                out = solver.solve(request).to_wire()
+                if not request.has_goals():
+                    out = failure(IKErrorCode.BAD_REQUEST, number, "the request has no goals")
+                else:
+                    response = solver.solve(request)
+                    out = response.to_wire()
+                    if not response.is_finite():
+                        why = "the solver's answer is not finite; nothing to report"
+                        out = failure(IKErrorCode.NO_SOLUTION, number, why)
             except ValidationError as error:
                 first = error.errors()[0]
                 where = ".".join(str(part) for part in first["loc"])
@@ -129,7 +148,7 @@ def _ik(args: argparse.Namespace) -> int:
                 out = failure(IKErrorCode.BAD_REQUEST, number, why)
             except UnknownJointError as error:
                 out = failure(IKErrorCode.UNKNOWN_NAME, number, error.detail)
-            sys.stdout.write(json.dumps(out) + "\n")
+            sys.stdout.write(json.dumps(out, allow_nan=False) + "\n")
             sys.stdout.flush()
     if bad:
         lines = ", ".join(str(n) for n in bad[:10]) + (" ..." if len(bad) > 10 else "")
@@ -143,7 +162,7 @@ def _add_serve(verbs: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     serve.add_argument("--port", type=int, help="port of the page and websocket (default 8000)")
     serve.add_argument("--token", help="pairing token (default: a fresh random one)")
     serve.add_argument("--config", type=Path, help="TOML settings file")
-    serve.add_argument("--backend", choices=["sim", "ros1", "ros2", "fri", "can"])
+    serve.add_argument("--backend", choices=["sim", "mujoco", "ros1", "ros2", "fri", "can"])
     serve.add_argument("--viewer-port", type=int, help="viser's loopback port (default 8080)")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the 3D view")
     serve.add_argument("--record", type=Path, help="directory for session logs (default logs/)")
@@ -200,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.set_defaults(run=_replay)
 
     bench = verbs.add_parser("bench", help="measure IK and pipeline performance")
-    bench.add_argument("suite", choices=["ik", "pipeline", "ik-cost"])
+    bench.add_argument("suite", choices=["ik", "ik-cost", "pipeline", "page", "physics"])
     bench.add_argument("--quick", action="store_true", help="a short run (< 60 s)")
     bench.add_argument("--json", type=Path, help="write the results as JSON")
     bench.add_argument("--samples", type=int, help=argparse.SUPPRESS)  # override every count

@@ -4,6 +4,7 @@ Routes (PROTOCOL.md):
 
 - ``GET /?token=T``: the tablet page (``web/index.html``); its files under ``/static/``.
 - ``GET /healthz``: ``{"status": "ok"}`` (200) once the Runtime runs, 503 before.
+- ``GET /token-check?token=T``: ``{"valid": true}`` (200) or ``{"valid": false}`` (403).
 - ``WS /ws?token=T``: the session websocket (``session.Hub``).
 - ``GET /viewer/`` and ``WS /viewer``: viser's client and its websocket, relayed to viser's own
   loopback port (``viewer.py``), so one port and one certificate cover everything.
@@ -25,11 +26,12 @@ import asyncio
 import contextlib
 import logging
 import secrets
+import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, Protocol
-from urllib.parse import quote, urlsplit
+from urllib.parse import urlsplit
 
 from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
@@ -45,10 +47,21 @@ from mtrc.server.recording import Recorder
 from mtrc.server.relay import relay_viewer
 from mtrc.server.session import CLOSE_POLICY, Hub, Limits, RuntimeLike
 from mtrc.server.viewer import RobotViewer, frame_from
+from mtrc.server.viewer_page import viewer_client_html
 
 _log = logging.getLogger(__name__)
 
 TOKEN_COOKIE: Final = "mtrc_token"
+WS_PING_INTERVAL_S: Final = 3.0
+"""Keepalive pings go to every websocket this often [s] (uvicorn's ``ws_ping_interval``)."""
+WS_PING_TIMEOUT_S: Final = 4.0
+"""A socket whose pong is this late [s] is closed (uvicorn's ``ws_ping_timeout``): a frozen page
+that never closes its socket is found within interval + timeout = 7 s (PROTOCOL.md: its lease
+returns within 12 s)."""
+YIELD_EVERY: Final = 32
+"""A session's receive loop yields to the event loop after this many frames."""
+NO_CLOSE_FRAME: Final = frozenset({1005, 1006})
+"""Disconnect codes of a socket that ended without a closing handshake."""
 WEB_DIR: Final = Path(__file__).resolve().parents[2] / "web"
 """The page's files in the source tree (``server.web_dir`` overrides)."""
 
@@ -60,7 +73,7 @@ class ServedRuntime(RuntimeLike, Protocol):
     axes: Any
 
     def start(self) -> None: ...
-    def close(self) -> None: ...
+    def close(self, wait: Callable[[float], None] | None = None) -> None: ...
     def poll(self, now: float) -> None: ...
     def next_due(self) -> float: ...
     def answer_signal(self) -> HasFileno | None: ...
@@ -79,12 +92,15 @@ def default_runtime(settings: Settings, clock: Clock) -> ServedRuntime:
 
 
 def default_viewer(settings: Settings, model: Any) -> RobotViewer:
-    """viser on loopback at ``server.viewer_port``, showing ``arm.safe_box``."""
+    """viser on loopback at ``server.viewer_port``, showing ``arm.safe_box`` (and the
+    ``[scene]`` objects when a group runs on the mujoco physics backend)."""
+    physics = "mujoco" in (settings.robot.backend_for("arm"), settings.robot.backend_for("hand"))
     return RobotViewer(
         model,
         port=settings.server.viewer_port,
         safe_box=settings.arm.safe_box,
         rate_hz=min(30.0, settings.server.state_hz),
+        scene=settings.scene if physics else None,
     )
 
 
@@ -201,7 +217,6 @@ def create_app(
                 limits=Limits(
                     rate_hz=server.message_rate_hz,
                     burst=server.message_burst,
-                    flood=server.flood_messages,
                     reconnect_s=server.reconnect_s,
                 ),
                 viewer_url="/viewer/?hideViserLogo" if viewer is not None else None,
@@ -229,7 +244,10 @@ def create_app(
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await task
             try:
-                runtime.close()  # robot held, backends closed, IK worker stopped
+                # the robot brakes to rest (on a real clock) and is held, backends closed, IK
+                # worker stopped
+                real = isinstance(served.clock, MonotonicClock)
+                runtime.close(wait=time.sleep if real else None)
             finally:
                 if viewer is not None:
                     viewer.close()
@@ -243,6 +261,13 @@ def create_app(
         if not served.ready:
             return JSONResponse({"status": "starting"}, status_code=503)
         return JSONResponse({"status": "ok"})
+
+    @app.get("/token-check")
+    async def token_check(request: Request) -> JSONResponse:
+        """Whether ``?token=`` is this server's pairing token: 200 or 403 (for a page whose
+        websocket handshake was refused, e.g. after a restart with a new token)."""
+        valid = token_ok(request.query_params.get("token"), served.token)
+        return JSONResponse({"valid": valid}, status_code=200 if valid else 403)
 
     @app.get("/")
     async def page(request: Request) -> Response:
@@ -282,10 +307,7 @@ def create_app(
             return HTMLResponse("<p>The 3D view is off (mtrc serve --no-viewer).</p>", 404)
         if not token_ok(_given_token(request.query_params, request.cookies), served.token):
             return _forbidden_page()
-        import viser
-
-        client = Path(viser.__file__).parent / "client" / "build" / "index.html"
-        response = FileResponse(client, headers={"Cache-Control": "no-cache"})
+        response = HTMLResponse(viewer_client_html(), headers={"Cache-Control": "no-cache"})
         _set_cookie(response, request, served.token)
         return response
 
@@ -329,17 +351,21 @@ def _socket_allowed(websocket: WebSocket, token: str, *, cookie: bool = True) ->
 
 
 async def _run_session(websocket: WebSocket, hub: Hub) -> None:
-    """One session: receive frames until the socket closes; a second task sends."""
+    """One session: receive frames until the socket closes (yielding to the loop every
+    ``YIELD_EVERY`` frames); a second task sends."""
     client = websocket.client
     remote = f"{client.host}:{client.port}" if client else None
     session = hub.open(websocket, remote)
     sender = asyncio.create_task(session.run_sender(), name=f"mtrc-send-{session.number}")
     close_code: int | None = None
     reason = ""
+    abnormal = False
+    handled = 0
     try:
         while True:
             frame = await websocket.receive()
             if frame["type"] == "websocket.disconnect":
+                abnormal = frame.get("code") in NO_CLOSE_FRAME
                 break
             text = frame.get("text")
             if text is not None:
@@ -349,13 +375,19 @@ async def _run_session(websocket: WebSocket, hub: Hub) -> None:
             if verdict.close_code is not None:
                 close_code, reason = verdict.close_code, verdict.reason
                 break
+            handled += 1
+            if handled % YIELD_EVERY == 0:
+                # queued frames are received without a pause: let the other sessions and the
+                # drive task (the heartbeat watchdog) run, so that one client's backlog never
+                # delays another's heartbeats for long
+                await asyncio.sleep(0)
     except WebSocketDisconnect:
         pass
     except Exception:
         _log.exception("session %d failed", session.number)
         close_code = 1011
     finally:
-        hub.close(session)
+        hub.close(session, abnormal=abnormal)
         sender.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
             await sender
@@ -398,14 +430,19 @@ async def _broadcast(served: Served) -> None:
 
 
 def page_urls(settings: Settings, token: str) -> list[str]:
-    """The page's addresses to open on a tablet: one per non-loopback IPv4 address of this
-    machine (or the configured host), then localhost."""
-    from mtrc.server.banner import addresses
+    """The page's addresses to open on a tablet (``addresses.page_urls``): ``server.public_url``
+    when set, else one per non-loopback interface address of this machine (or the configured
+    host), then localhost."""
+    from mtrc.server.addresses import page_urls as urls
 
-    scheme = "https" if settings.server.certfile else "http"
-    port = settings.server.port
-    hosts = addresses(settings.server.host)
-    return [f"{scheme}://{host}:{port}/?token={quote(token)}" for host in hosts]
+    server = settings.server
+    return urls(
+        server.host,
+        server.port,
+        token,
+        tls=server.certfile is not None,
+        public_url=server.public_url,
+    )
 
 
 def serve(settings: Settings, token: str | None = None) -> int:
@@ -418,7 +455,10 @@ def serve(settings: Settings, token: str | None = None) -> int:
     import uvicorn
 
     from mtrc.errors import ConfigError
+    from mtrc.server import oplog
     from mtrc.server.banner import print_banner
+    from mtrc.server.listen import bind_listener
+    from mtrc.server.recording import check_record_dir
     from mtrc.server.session import HARD_MAX_FRAME_BYTES
 
     server = settings.server
@@ -427,6 +467,9 @@ def serve(settings: Settings, token: str | None = None) -> int:
     for path in (server.certfile, server.keyfile):
         if path is not None and not path.is_file():
             raise ConfigError(f"cannot read {path}; make a certificate with `mtrc cert DIR`")
+    check_record_dir(server.record_dir)
+    listener = bind_listener(server.host, server.port)  # a busy port: one line, exit 2
+    oplog.configure()
     token = token or server.token or secrets.token_urlsafe(12)
     app = create_app(settings, token=token)
     served: Served = app.state.mtrc
@@ -436,6 +479,8 @@ def serve(settings: Settings, token: str | None = None) -> int:
         port=server.port,
         ws_per_message_deflate=False,
         ws_max_size=HARD_MAX_FRAME_BYTES,
+        ws_ping_interval=WS_PING_INTERVAL_S,
+        ws_ping_timeout=WS_PING_TIMEOUT_S,
         ssl_certfile=str(server.certfile) if server.certfile else None,
         ssl_keyfile=str(server.keyfile) if server.keyfile else None,
         log_level="warning",
@@ -454,7 +499,7 @@ def serve(settings: Settings, token: str | None = None) -> int:
 
     async def run() -> None:
         try:
-            await uv.serve()
+            await uv.serve(sockets=[listener])
         except SystemExit:  # uvicorn's exit after a failed start-up
             if served.failure is None:
                 raise
@@ -471,6 +516,7 @@ def serve(settings: Settings, token: str | None = None) -> int:
         asyncio.run(main())
     finally:
         uvicorn_log.removeFilter(quiet)
+        listener.close()
     if served.failure is not None:
         raise served.failure from None
     return 0 if uv.started else 1

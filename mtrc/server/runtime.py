@@ -19,11 +19,11 @@ called: the live server and a replay of its log (which polls at the messages' re
 only) then stop the robot at the same moment.
 
 Interlock (PROTOCOL.md): the robot may move only while the controller holds the interlock.
-The robot stops (targets and current targets := measured, new targets refused, pending IK goals
-dropped) when the controller releases it, when its heartbeats (``heartbeat`` or an engaging
-``interlock``) stop for ``HEARTBEAT_TIMEOUT_S``, and when its socket closes
-(``controller_lost``); the effective interlock then reads false until the controller engages
-again.
+The robot stops (a braking stop, PROTOCOL.md "Stopping": every moving joint brakes to rest and
+holds there; new targets refused, pending IK goals dropped) when the controller releases it,
+when its heartbeats (``heartbeat`` or an engaging ``interlock``) stop for
+``HEARTBEAT_TIMEOUT_S``, and when its socket closes (``controller_lost``); the effective
+interlock then reads false until the controller engages again.
 
 Messages (``handle``): a message either applies fully or raises an ``MtrcError`` and changes
 nothing. Commands that move the robot (``amplitudes``, ``axis`` with a velocity, ``all_zero``,
@@ -46,7 +46,7 @@ In detail:
 - ``synergy``, ``amplitudes``: select a synergy (its posture is applied while the robot takes
   targets), set all amplitudes to 0 or 50.
 - ``axis``: a constant-speed move (0 ends it); it takes the joint over from the IK controls.
-- ``stop``: IK goals dropped, targets := measured. ``all_zero``: every target to 0 (the wire
+- ``stop``: IK goals dropped, a braking stop. ``all_zero``: every target to 0 (the wire
   model has already refused a missing ``confirm``), IK goals dropped.
 - ``arm``: a 1 cm tele-op step of the palm target (from the measured palm when there is no
   target) or the home move. ``plane``: moves the fingertip plane (clipped); fingertips in use
@@ -69,13 +69,13 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
 
 import mtrc
 from mtrc.bridge_settings import BridgeSettings
-from mtrc.clock import Clock
+from mtrc.clock import Clock, VirtualClock
 from mtrc.config import Settings
 from mtrc.control.arm import CartesianArm, IKJob, RobotState
 from mtrc.control.fingertips import FingertipControl
@@ -90,12 +90,16 @@ from mtrc.control.synergy_modes import SynergyControl, SynergyUpdate
 from mtrc.errors import MtrcError, RefusedError
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
+from mtrc.kinematics.motion_limits import motion_limits
 from mtrc.names import ARM_JOINTS
 from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
 from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
 from mtrc.robot.bridges.registry import create_backend, group_backends
+from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.robot.sim import SimulatedRobot
+from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
+from mtrc.server.notices import NOT_APPLIED, Notices, clip_detail, edge_detail, ik_detail
 from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
@@ -113,6 +117,7 @@ from mtrc.touch.protocol import (
     ModeMessage,
     Plane,
     Pointers,
+    SceneReset,
     SpeedScale,
     Stop,
     SynergyMessage,
@@ -126,11 +131,15 @@ __all__ = [
     "axis_specs",
     "create_backends",
     "default_synergy_directory",
+    "physics_robot",
     "simulated_robot",
 ]
 
 HEARTBEAT_TIMEOUT_S: Final = 0.25
 """The robot stops when the controller's heartbeats stop for this long [s] (PROTOCOL.md)."""
+
+CLOSE_BRAKE_S: Final = 3.0
+"""``close`` waits at most this long for a braking stop to end [s]."""
 
 NO_SYNERGY_DATA: Final = "no synergy data: run `mtrc synergies build`"
 """The error detail of the synergy screens when no synergy files are there."""
@@ -153,9 +162,10 @@ _TICK_EPS: Final = 1e-9
 
 
 def axis_specs(model: RobotModel) -> list[AxisSpec]:
-    """One AxisSpec per joint of ``model``, in its joint order, with its limits [rad] and
-    velocity limits [rad/s]. Every joint is controllable: the coupled J1 joints get targets of
-    their own (the synergies set them), and the hand tracks each."""
+    """One AxisSpec per joint of ``model``, in its joint order, with its limits [rad], velocity
+    limits [rad/s] and acceleration and jerk limits (``motion_limits``). Every joint is
+    controllable: the coupled J1 joints get targets of their own (the synergies set them), and
+    the hand tracks each."""
     group_of = {name: group for group, names in model.groups.items() for name in names}
     return [
         AxisSpec(
@@ -164,6 +174,8 @@ def axis_specs(model: RobotModel) -> list[AxisSpec]:
             lower=float(model.lower[i]),
             upper=float(model.upper[i]),
             max_velocity=float(model.max_velocity[i]),
+            max_acceleration=motion_limits(name)[0],
+            max_jerk=motion_limits(name)[1],
         )
         for i, name in enumerate(model.joint_names)
     ]
@@ -187,6 +199,24 @@ def simulated_robot(
     specs = [spec for spec in axis_specs(model) if spec.group in groups]
     initial = {spec.name: HOME_POSE[spec.name] for spec in specs}
     return SimulatedRobot(specs, initial=initial, clock=clock, seed=seed)
+
+
+def physics_robot(
+    settings: Settings, model: RobotModel, clock: Clock, groups: tuple[str, ...] = GROUPS
+) -> MujocoRobot:
+    """The MuJoCo physics backend for ``groups``, the robot at the home pose among the
+    ``[scene]`` objects, sampling at 100 Hz on ``clock``; on a virtual clock (replay, tests)
+    its ``poll`` waits for the physics, so every poll's samples are fixed."""
+    specs = [spec for spec in axis_specs(model) if spec.group in groups]
+    label = "mujoco" if len(groups) != 1 else f"mujoco:{groups[0]}"
+    return MujocoRobot(
+        specs,
+        initial=HOME_POSE,
+        clock=clock,
+        scene=settings.scene,
+        wait=isinstance(clock, VirtualClock),
+        name=label,
+    )
 
 
 def create_backends(settings: Settings, model: RobotModel, clock: Clock) -> list[RobotBackend]:
@@ -215,6 +245,9 @@ def create_backends(settings: Settings, model: RobotModel, clock: Clock) -> list
     for name, groups in plan.items():
         if name == "sim":
             backends.append(simulated_robot(model, clock, groups=groups))
+            continue
+        if name == "mujoco":
+            backends.append(physics_robot(settings, model, clock, groups=groups))
             continue
         mine = [spec for spec in specs if spec.group in groups]
         bridge = create_backend(name, mine, sections.get(name), clock)
@@ -303,8 +336,10 @@ class Runtime:
             self.model, settings.fingertips, settings.arm, settings.gesture
         )
         self._mode: str | None = None
-        self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK()
+        self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK(now=clock.now)
         self._ik_status: dict[str, Any] | None = None
+        self._notices = Notices()
+        self._ik_streak = oplog.IKStreak()
         self._rate_hz = float(settings.axes.rate_hz)
         self._t0: float | None = None
         self._ticks = 0
@@ -322,15 +357,25 @@ class Runtime:
         self._t0 = self.clock.now()
         self._ticks = 0
 
-    def close(self) -> None:
-        """Stop the robot and hold it (targets := measured), close the backends, end the IK
-        worker. Idempotent."""
+    def close(self, wait: Callable[[float], None] | None = None) -> None:
+        """Stop the robot (a braking stop) and hold it, close the backends, end the IK worker.
+        Idempotent.
+
+        With ``wait`` (e.g. ``time.sleep``, for a real clock) the Runtime keeps ticking, calling
+        ``wait(seconds)`` until each tick is due, until the robot is at rest (at most
+        ``CLOSE_BRAKE_S``), so the backends get the whole braking ramp before they close;
+        without, it sends one more tick's commands."""
         if self._closed:
             return
         self._closed = True
         self._halt()
         if self._t0 is not None:
             self._send(self.axes.tick().commands)
+            for _ in range(int(CLOSE_BRAKE_S * self._rate_hz)):
+                if wait is None or not self.axes.braking:
+                    break
+                wait(max(self._next_tick() - self.clock.now(), 0.0))
+                self.poll(self.clock.now())
         for backend in self.backends:
             with contextlib.suppress(MtrcError):
                 backend.close()
@@ -382,7 +427,10 @@ class Runtime:
                 control = self._arm if answer.job.owner == "arm" else self._fingertips
                 decision = control.judge(answer, self._robot_state())
                 if decision.status is not None:
-                    self._ik_status = decision.status
+                    code = int(decision.status.get("error_code", 0))  # type: ignore[call-overload]
+                    detail = ik_detail(code, answer.job.owner, self.settings.arm.max_jump_deg)
+                    self._ik_status = {**decision.status, "detail": detail}
+                    self._ik_streak.note(self._ik_status)
                 if decision.targets is not None and self._accepting():
                     self.axes.set_targets(decision.targets)
                 if decision.job is not None:
@@ -463,6 +511,9 @@ class Runtime:
         """Stop the robot if the controller's heartbeats have stopped by ``now``."""
         deadline = self._beat_deadline()
         if deadline is not None and now + _TICK_EPS >= deadline:
+            oplog.interlock_dropped(
+                f"heartbeat timeout (none for {HEARTBEAT_TIMEOUT_S * 1000.0:.0f} ms)"
+            )
             self._release()
 
     def _release(self) -> None:
@@ -532,6 +583,8 @@ class Runtime:
             self._plane(message.offset)
         elif isinstance(message, SpeedScale):
             self._set_speed_scale(message.value)
+        elif isinstance(message, SceneReset):
+            self._scene_reset()
 
     def _hello(self, message: Hello, now: float) -> None:
         """A new touch geometry: gestures start over on it."""
@@ -561,7 +614,10 @@ class Runtime:
         if engaged:
             self.axes.set_interlock(True)
             self._last_beat = now
+            self._notices.end_run()
         else:
+            if self.axes.interlock_engaged:
+                oplog.interlock_dropped("released by the controller")
             self._halt()
 
     def _pointers(self, message: Pointers, now: float) -> None:
@@ -572,6 +628,8 @@ class Runtime:
         moved = self._mode == "fingertips" and self._fingertips.feed(message.events)
         if moved and self._accepting():
             self._post(self._fingertips.new_goal(self._robot_state()))
+        elif moved and self.axes.initialized:
+            self._notices.post(NOT_APPLIED, repeat=False)
 
     def _apply_gestures(self, events: list[GestureEvent]) -> None:
         """Pass gesture events to the synergy screens' control; its targets reach the robot
@@ -586,6 +644,11 @@ class Runtime:
         self._apply_synergy(update)
         if update.palm is not None and self._accepting():
             self._post(self._arm.move_to(update.palm, state))
+            edge = edge_detail(update.palm.position, self._box, "the palm target")
+            if edge is not None:
+                self._notices.post(edge, repeat=False)
+        elif (update.palm is not None or update.hand is not None) and self.axes.initialized:
+            self._notices.post(NOT_APPLIED, repeat=False)
 
     def _apply_synergy(self, update: SynergyUpdate) -> None:
         if update.hand is not None and self._accepting():
@@ -617,14 +680,26 @@ class Runtime:
         if message.home:
             self._post(self._arm.go_home(state))
         elif message.step is not None:
+            start = self._arm.reference(state)
             self._post(self._arm.step(message.step, state))
+            target = self._arm.target
+            if start is not None and target is not None:
+                wanted = [a + float(d) for a, d in zip(start.position, message.step, strict=True)]
+                clipped = clip_detail(wanted, target.position, self._box, "the palm target")
+                if clipped is not None:
+                    self._notices.post(clipped)
 
     def _plane(self, offset: tuple[float, float, float]) -> None:
         """Move the fingertip plane [m] (clipped so the palm stays in the box); fingertips in
         use get a new goal."""
         self._require_accepting()
+        before = self._fingertips.base
         if self._fingertips.move_plane(offset) and self._mode == "fingertips":
             self._post(self._fingertips.new_goal(self._robot_state()))
+        wanted = [b + float(d) for b, d in zip(before, offset, strict=True)]
+        clipped = clip_detail(wanted, self._fingertips.base, None, "the fingertip plane")
+        if clipped is not None:
+            self._notices.post(clipped + " (the palm must stay inside the safe box)")
 
     def _set_speed_scale(self, value: float) -> None:
         """The live speed scale (a fraction of the axes' maximum speeds), at most the
@@ -639,6 +714,23 @@ class Runtime:
             )
         self.axes.set_speed_scale(value)
 
+    def _physics(self) -> MujocoRobot | None:
+        """The physics backend, if one drives a group."""
+        return next((b for b in self.backends if isinstance(b, MujocoRobot)), None)
+
+    def _scene_reset(self) -> None:
+        """Put the physics scene's objects back (the robot is not moved; allowed with the
+        interlock released); refused without a physics backend."""
+        physics = self._physics()
+        if physics is None:
+            names = ", ".join(b.name for b in self.backends)
+            raise RefusedError(
+                f"there is no scene to reset: the robot runs on {names}, "
+                "not on the mujoco physics backend",
+                backends=names,
+            )
+        physics.reset_scene()
+
     def _require_synergies(self) -> None:
         if self._synergy_problem is not None:
             raise RefusedError(self._synergy_problem)
@@ -649,7 +741,7 @@ class Runtime:
         self.axes.set_targets({})
 
     def _accepting(self) -> bool:
-        return self.axes.initialized and self.axes.interlock_engaged
+        return self.axes.initialized and self.axes.interlock_engaged and not self.axes.braking
 
     # -- reports -------------------------------------------------------------------------------
 
@@ -676,6 +768,20 @@ class Runtime:
         target = self._arm.target
         return None if target is None else list(target.position)
 
+    def plane(self) -> list[list[float]] | None:
+        """The fingertip-mapping plane's corners [m, world] (where the touch area's corners
+        map, clockwise from top-left) on the fingertip screen, else None."""
+        if self._mode != "fingertips":
+            return None
+        screen = self._fingertips.screen
+        corners = (
+            (0.0, 0.0),
+            (screen.width, 0.0),
+            (screen.width, screen.height),
+            (0.0, screen.height),
+        )
+        return [list(self._fingertips.world(x, y)) for x, y in corners]
+
     def fingertips(self) -> list[dict[str, Any]]:
         """The fingertips of direct mapping as replay-output records."""
         return self._fingertips.records()
@@ -683,7 +789,9 @@ class Runtime:
     def state(self) -> dict[str, Any]:
         """PROTOCOL.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
         the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
-        ceiling (fractions of the axes' maximum speeds)."""
+        ceiling (fractions of the axes' maximum speeds); ``notice``: ``{n, detail}``, the
+        latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
+        [m]) for the 3D view."""
         snap = self.axes.snapshot()
         return {
             "type": "state",
@@ -701,12 +809,16 @@ class Runtime:
             "gestures": self.gestures(),
             "amplitudes": self.amplitudes(),
             "palm": self.palm(),
+            "palm_yaw": None if self._arm.target is None else self._arm.target.yaw,
+            "plane": self.plane(),
             "fingertips": self.fingertips(),
             "ik": self._ik_status,
+            "notice": self._notices.record(),
             "speed_scale": {
                 "value": self.axes.speed_scale,
                 "max": self.settings.axes.speed_scale,
             },
+            "scene": None if (physics := self._physics()) is None else physics.scene_state(),
         }
 
     def welcome(self) -> dict[str, Any]:

@@ -1,5 +1,10 @@
 """The 3D view: viser shows the robot at its measured pose, a ghost of its targets, the palm
-target, the fingertip goals and the palm safe box (world frame, z up, metres).
+target (a frame: palm down, turned by its yaw), the fingertip goals, the fingertip-mapping
+plane and the palm safe box (world frame, z up, metres), so that target and actual can be
+compared at a glance. The camera starts in front of the safe box (where the operator stands,
+world -y), framing it and the hand; the table is drawn dark so the light hand stands out. On
+the physics backend it also shows the table plate and the objects where the physics has them
+(``state.scene``).
 
 The robot comes from the URDF (``description.urdf_text()``) through pinocchio: its visual
 shapes (boxes, cylinders, spheres) become three batched meshes whose instance poses are the
@@ -31,8 +36,11 @@ import trimesh
 import viser
 from scipy.spatial.transform import Rotation
 
+from mtrc.control.arm import palm_down_quaternion
 from mtrc.kinematics import description
 from mtrc.kinematics.model import RobotModel
+from mtrc.robot.physics.model import Piece, object_pieces
+from mtrc.scene_settings import SceneSettings
 
 _log = logging.getLogger(__name__)
 
@@ -44,8 +52,15 @@ GHOST_OPACITY: Final = 0.3
 PALM_TARGET_COLOR: Final = (230, 40, 40)
 FINGERTIP_COLORS: Final = ((240, 120, 20), (40, 160, 60), (40, 90, 220), (160, 60, 200), (0, 0, 0))
 SAFE_BOX_COLOR: Final = (30, 160, 60)
+TABLE_COLOR: Final = (34, 40, 50)
+"""The table and base plate (the URDF's fixed shapes): dark, for contrast with the hand."""
+PLANE_COLOR: Final = (40, 120, 230)
+PLANE_OPACITY: Final = 0.22
 MOVED_EPS: Final = 1e-6
 """A joint change below this [rad] is not redrawn."""
+OBJECT_MOVED_EPS: Final = 1e-4
+"""An object's move below this [m, and in quaternion components] is not redrawn (objects at
+rest jitter by far less)."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +72,44 @@ class Frame:
     target: tuple[float, ...] | None
     palm: Vec3 | None
     fingertips: tuple[Vec3, ...]
+    palm_yaw: float | None = None
+    """The palm target's yaw [rad] (about world z, from palm down), None if not known."""
+    plane: tuple[Vec3, Vec3, Vec3, Vec3] | None = None
+    """The fingertip-mapping plane's corners [m] (the touch area's corners), or None."""
+    objects: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...] = ()
+    """The physics scene's objects: name, position [m], quaternion ``wxyz``."""
+
+
+def _objects_moved(
+    new: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...],
+    old: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...],
+) -> bool:
+    """Whether any object appeared, went or moved by more than ``OBJECT_MOVED_EPS``."""
+    if [n for n, _, _ in new] != [n for n, _, _ in old]:
+        return True
+    return any(
+        max(abs(a - b) for a, b in zip((*p, *q), (*p0, *q0), strict=True)) > OBJECT_MOVED_EPS
+        for (_, p, q), (_, p0, q0) in zip(new, old, strict=True)
+    )
+
+
+def _piece_mesh(piece: Piece) -> trimesh.Trimesh:
+    """One primitive of an object as a mesh in the object's frame."""
+    if piece.kind == "box":
+        mesh = trimesh.creation.box(extents=[2.0 * v for v in piece.size])
+    elif piece.kind == "cylinder":
+        mesh = trimesh.creation.cylinder(
+            radius=piece.size[0], height=2.0 * piece.size[1], sections=24
+        )
+    else:
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=piece.size[0])
+    w, x, y, z = piece.quat
+    transform = np.eye(4)
+    transform[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
+    transform[:3, 3] = piece.pos
+    mesh.apply_transform(transform)
+    result: trimesh.Trimesh = mesh
+    return result
 
 
 class _Shapes:
@@ -89,6 +142,17 @@ def _kind_and_scale(geometry: Any) -> tuple[str, Vec3] | None:
         r = float(geometry.radius)
         return "sphere", (r, r, r)
     return None
+
+
+def camera_for(box: Sequence[Sequence[float]]) -> tuple[Vec3, Vec3]:
+    """The camera's start (position, look-at) [m]: in front of the safe box (world -y, where
+    the operator stands), to the right and above, at a distance that frames the box and the
+    hand in it."""
+    (x0, x1), (y0, y1), (z0, z1) = box
+    centre = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (z0 + z1) / 2.0)
+    size = max(x1 - x0, y1 - y0, z1 - z0, 0.2)
+    position = (centre[0] + 0.15 * size, centre[1] - 1.85 * size, centre[2] + 0.9 * size)
+    return position, centre
 
 
 def safe_box_edges(box: Sequence[Sequence[float]]) -> FloatArray:
@@ -160,6 +224,8 @@ class RobotViewer:
         host: viser's interface; keep the default loopback and reach it through the relay.
         safe_box: the palm safe box ``[[x0, x1], [y0, y1], [z0, z1]]`` [m].
         rate_hz: at most this many view updates per second.
+        scene: the physics backend's table and objects; shown once a frame carries object
+            poses (None: no objects).
     """
 
     def __init__(
@@ -169,8 +235,12 @@ class RobotViewer:
         host: str = "127.0.0.1",
         safe_box: Sequence[Sequence[float]] = description.SAFE_BOX,
         rate_hz: float = 30.0,
+        scene: SceneSettings | None = None,
     ) -> None:
         self.poser = RobotPoser(model)
+        self._scene = scene
+        self._objects: dict[str, Any] = {}
+        self._last_objects: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...] = ()
         self._nq = model.nq
         self._host = host
         self._requested_port = port
@@ -184,7 +254,7 @@ class RobotViewer:
         self.server: viser.ViserServer | None = None
         self._last_measured: FloatArray | None = None
         self._last_target: FloatArray | None = None
-        self._last_marks: tuple[Vec3 | None, tuple[Vec3, ...]] = (None, ())
+        self._last_marks: tuple[Vec3 | None, tuple[Vec3, ...], float | None] = (None, (), None)
         self.updates = 0
         """View updates applied so far (for tests and diagnostics)."""
 
@@ -274,10 +344,17 @@ class RobotViewer:
             self._show(self._ghost, True)
         else:
             self._show(self._ghost, False)
-        marks = (frame.palm, frame.fingertips)
+        marks = (frame.palm, frame.fingertips, frame.palm_yaw)
         if marks != self._last_marks:
-            self._marks(frame.palm, frame.fingertips)
+            self._marks(frame.palm, frame.fingertips, frame.palm_yaw)
             self._last_marks = marks
+            changed = True
+        if frame.plane != self._plane_corners:
+            self._show_plane(frame.plane)
+            changed = True
+        if _objects_moved(frame.objects, self._last_objects):
+            self._place_objects(frame.objects)
+            self._last_objects = frame.objects
             changed = True
         if changed:
             self.updates += 1
@@ -292,9 +369,11 @@ class RobotViewer:
     def _build_scene(self, server: viser.ViserServer) -> None:
         server.gui.configure_theme(show_logo=False, show_share_button=False)
         server.gui.main_panel.minimize()
-        server.initial_camera.position = (1.25, -2.35, 1.75)
-        server.initial_camera.look_at = (0.1, -0.6, 1.15)
+        position, look_at = camera_for(self._safe_box)
+        server.initial_camera.position = position
+        server.initial_camera.look_at = look_at
         server.scene.set_up_direction("+z")
+        server.scene.configure_default_lights(True, cast_shadow=False)  # shadows cost the most
         server.scene.add_grid("/floor", width=4.0, height=4.0, cell_size=0.25)
         meshes = _unit_meshes()
         home = np.array(
@@ -307,6 +386,8 @@ class RobotViewer:
         for kind, shapes in self.poser.kinds.items():
             mesh = meshes[kind]
             idx = shapes.indices
+            colors = shapes.colors.copy()
+            colors[[k for k, i in enumerate(idx) if i in self.poser.static]] = TABLE_COLOR
             self._robot[kind] = server.scene.add_batched_meshes_simple(
                 f"/robot/{kind}",
                 vertices=mesh.vertices,
@@ -314,7 +395,8 @@ class RobotViewer:
                 batched_wxyzs=wxyzs[idx],
                 batched_positions=positions[idx],
                 batched_scales=shapes.scales,
-                batched_colors=shapes.colors,
+                batched_colors=colors,
+                cast_shadow=False,
                 lod="off",
             )
             moving = [k for k, i in enumerate(idx) if i not in self.poser.static]
@@ -342,15 +424,64 @@ class RobotViewer:
             thickness=2.0,
             thickness_units="screen",
         )
-        self._palm = server.scene.add_icosphere(
-            "/goals/palm", radius=0.015, color=PALM_TARGET_COLOR, visible=False
+        self._palm = server.scene.add_frame(
+            "/goals/palm",
+            axes_length=0.06,
+            axes_radius=0.004,
+            origin_radius=0.012,
+            origin_color=PALM_TARGET_COLOR,
+            visible=False,
         )
         self._tips = [
             server.scene.add_icosphere(
-                f"/goals/fingertip_{i}", radius=0.01, color=color, visible=False
+                f"/goals/fingertip_{i}", radius=0.011, color=color, visible=False
             )
             for i, color in enumerate(FINGERTIP_COLORS)
         ]
+        self._plane: Any = None
+        self._plane_corners: tuple[Vec3, ...] | None = None
+        if self._scene is not None:
+            self._add_objects(server, self._scene)
+
+    def _add_objects(self, server: viser.ViserServer, scene: SceneSettings) -> None:
+        """The table plate and one mesh per object, hidden until the physics places them."""
+        (x0, x1), (y0, y1) = scene.table_x, scene.table_y
+        bottom = description.TABLE_TOP_Z
+        self._objects["/scene/table"] = server.scene.add_box(
+            "/scene/table",
+            color=(160, 128, 92),
+            dimensions=(x1 - x0, y1 - y0, max(scene.table_z - bottom, 0.01)),
+            position=((x0 + x1) / 2, (y0 + y1) / 2, (scene.table_z + bottom) / 2),
+            visible=False,
+        )
+        for obj in scene.objects:
+            mesh: Any = trimesh.util.concatenate([_piece_mesh(p) for p in object_pieces(obj)])
+            r, g, b = (round(255 * c) for c in obj.color)
+            self._objects[obj.name] = server.scene.add_mesh_simple(
+                f"/scene/{obj.name}",
+                vertices=mesh.vertices,
+                faces=mesh.faces,
+                color=(r, g, b),
+                visible=False,
+            )
+
+    def _place_objects(
+        self, objects: tuple[tuple[str, Vec3, tuple[float, float, float, float]], ...]
+    ) -> None:
+        """Move the objects to their poses; the table shows while any object does."""
+        assert self.server is not None
+        with self.server.atomic():
+            for name, position, wxyz in objects:
+                node = self._objects.get(name)
+                if node is None:
+                    continue
+                node.position = position
+                node.wxyz = wxyz
+                if not node.visible:
+                    node.visible = True
+            table = self._objects.get("/scene/table")
+            if table is not None and table.visible != bool(objects):
+                table.visible = bool(objects)
 
     def _pose(self, handles: dict[str, Any], q: FloatArray) -> None:
         positions, wxyzs = self.poser.poses(q)
@@ -371,9 +502,33 @@ class RobotViewer:
             if node.visible != visible:
                 node.visible = visible
 
-    def _marks(self, palm: Vec3 | None, tips: tuple[Vec3, ...]) -> None:
+    def _show_plane(self, corners: tuple[Vec3, ...] | None) -> None:
+        """The fingertip plane as a translucent quad (re-added when it moves: seldom)."""
+        assert self.server is not None
+        self._plane_corners = corners
+        if self._plane is not None:
+            self._plane.remove()
+            self._plane = None
+        if corners is None or not all(math.isfinite(v) for c in corners for v in c):
+            return
+        self._plane = self.server.scene.add_mesh_simple(
+            "/goals/plane",
+            vertices=np.array(corners, dtype=np.float32),
+            faces=np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32),
+            color=PLANE_COLOR,
+            opacity=PLANE_OPACITY,
+            side="double",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+
+    def _marks(self, palm: Vec3 | None, tips: tuple[Vec3, ...], yaw: float | None) -> None:
         if palm is not None and all(math.isfinite(v) for v in palm):
             self._palm.position = palm
+            x, y, z, w = palm_down_quaternion(
+                yaw if yaw is not None and math.isfinite(yaw) else 0.0
+            )
+            self._palm.wxyz = (w, x, y, z)
             self._palm.visible = True
         elif self._palm.visible:
             self._palm.visible = False
@@ -398,7 +553,8 @@ def frame_from(
     state: dict[str, Any] | None,
 ) -> Frame:
     """A ``Frame`` from joint lists in ``names`` order (None: not known yet) and a ``state``'s
-    palm and fingertips; a joint missing from ``names`` reads NaN (the frame is not shown)."""
+    palm, fingertips and scene objects; a joint missing from ``names`` reads NaN (the frame is
+    not shown)."""
     index = {name: i for i, name in enumerate(names)}
     order = [index.get(name, -1) for name in joint_order]
 
@@ -407,7 +563,20 @@ def frame_from(
 
     palm: Vec3 | None = None
     tips: list[Vec3] = []
+    yaw: float | None = None
+    plane: tuple[Vec3, Vec3, Vec3, Vec3] | None = None
     if state is not None:
+        raw_yaw = state.get("palm_yaw")
+        yaw = float(raw_yaw) if isinstance(raw_yaw, int | float) else None
+        raw_plane = state.get("plane")
+        if isinstance(raw_plane, list | tuple) and len(raw_plane) == 4:
+            c = [(float(p[0]), float(p[1]), float(p[2])) for p in raw_plane]
+            plane = (c[0], c[1], c[2], c[3])
+    objects: list[tuple[str, Vec3, tuple[float, float, float, float]]] = []
+    if state is not None:
+        for obj in (state.get("scene") or {}).get("objects") or ():
+            p, (qx, qy, qz, qw) = obj["position"], obj["quaternion"]
+            objects.append((str(obj["name"]), (p[0], p[1], p[2]), (qw, qx, qy, qz)))
         raw_palm = state.get("palm")
         if raw_palm is not None and len(raw_palm) == 3:
             palm = (float(raw_palm[0]), float(raw_palm[1]), float(raw_palm[2]))
@@ -420,4 +589,7 @@ def frame_from(
         target=None if target is None else pick(target),
         palm=palm,
         fingertips=tuple(tips),
+        palm_yaw=yaw,
+        plane=plane,
+        objects=tuple(objects),
     )

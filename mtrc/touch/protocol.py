@@ -14,7 +14,8 @@ unknown field.
 
 Additive extensions, proposed for PROTOCOL.md (old clients and logs stay valid): the client
 message ``speed_scale`` (``SpeedScale``) and the ``state`` field ``speed_scale``
-(``SpeedScaleState``).
+(``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the scene a
+``detail`` sentence naming what fell off the table (``SceneState``).
 
 Server messages (``welcome``, ``state``, ``error``) are models too; the server serialises them
 with ``dump_server_message`` (compact JSON) and builds error frames with ``error_frame``.
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Annotated, Any, Final, Literal, TypeAlias
 
@@ -344,6 +346,13 @@ class SpeedScale(ClientMessageBase):
     """The new speed scale, a fraction of every axis's maximum speed (0 < s <= 1)."""
 
 
+class SceneReset(ClientMessageBase):
+    """Put the physics backend's objects back where the scene starts them (refused on other
+    backends)."""
+
+    type: Literal["scene_reset"] = "scene_reset"
+
+
 ClientMessage: TypeAlias = Annotated[
     Hello
     | Control
@@ -358,7 +367,8 @@ ClientMessage: TypeAlias = Annotated[
     | AllZero
     | Arm
     | Plane
-    | SpeedScale,
+    | SpeedScale
+    | SceneReset,
     Field(discriminator="type"),
 ]
 """Any client message, discriminated on ``type``."""
@@ -380,10 +390,11 @@ CLIENT_MESSAGE_TYPES: Final[dict[str, type[ClientMessageBase]]] = {
         Arm,
         Plane,
         SpeedScale,
+        SceneReset,
     )
 }
 """Each client message ``type`` and its model, in PROTOCOL.md's order (then the additive
-extensions: ``speed_scale``)."""
+extensions: ``speed_scale``, then ``scene_reset``)."""
 
 CLIENT_MESSAGE_ADAPTER: Final[TypeAdapter[ClientMessage]] = TypeAdapter(ClientMessage)
 
@@ -451,11 +462,21 @@ class JointsState(_ServerModel):
 
 
 class IkStatus(_ServerModel):
-    """The last IK answer: ``ms`` solver time."""
+    """The last IK answer: ``ms`` solver time; ``detail`` a sentence for a person (None on
+    success)."""
 
     ok: bool
     ms: float
     error_code: int
+    detail: str | None = None
+
+
+class Notice(_ServerModel):
+    """The latest notice for the operator (additive extension): ``n`` counts notices, so a
+    page shows each once; ``detail`` is the sentence (e.g. a target kept in the safe box)."""
+
+    n: int
+    detail: str
 
 
 class SpeedScaleState(_ServerModel):
@@ -464,6 +485,22 @@ class SpeedScaleState(_ServerModel):
 
     value: float
     max: float
+
+
+class SceneObjectState(_ServerModel):
+    """One object of the physics scene: world position [m], quaternion ``[x, y, z, w]``."""
+
+    name: str
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    on_table: bool
+
+
+class SceneState(_ServerModel):
+    """``state.scene``: the objects, and a sentence naming those that fell off the table."""
+
+    objects: list[SceneObjectState]
+    detail: str | None
 
 
 class State(_ServerModel):
@@ -487,6 +524,14 @@ class State(_ServerModel):
     ik: IkStatus | None
     speed_scale: SpeedScaleState
     """The live speed scale and its ceiling (additive extension of PROTOCOL.md)."""
+    notice: Notice | None = None
+    """The latest notice (additive extension)."""
+    palm_yaw: float | None = None
+    """The palm target's yaw [rad], None without a target (additive extension)."""
+    plane: list[tuple[float, float, float]] | None = None
+    """The fingertip plane's corners [m, world] on the fingertip screen (additive extension)."""
+    scene: SceneState | None = None
+    """The physics backend's objects; None on other backends."""
 
 
 class ErrorFrame(_ServerModel):
@@ -544,7 +589,8 @@ def decode_frame(raw: str | bytes, *, max_bytes: int = MAX_FRAME_BYTES) -> Any:
     accepts, so validation names the field that holds one.
 
     Raises:
-        BadMessageError: longer than ``max_bytes``, not UTF-8, or not JSON (``ref`` None).
+        BadMessageError: longer than ``max_bytes``, not UTF-8, not JSON, or holding an integer
+            too long to convert (over 4300 digits) (``ref`` None).
     """
     if isinstance(raw, bytes | bytearray):
         if len(raw) > max_bytes:
@@ -568,6 +614,12 @@ def decode_frame(raw: str | bytes, *, max_bytes: int = MAX_FRAME_BYTES) -> Any:
         ) from None
     except RecursionError:
         raise BadMessageError("frame is not valid JSON (nested too deeply)", ref=None) from None
+    except ValueError:  # an integer of more digits than Python converts
+        raise BadMessageError(
+            f"frame is not valid JSON (an integer longer than {sys.get_int_max_str_digits()} "
+            "digits)",
+            ref=None,
+        ) from None
 
 
 def validate_client_object(obj: Any) -> ClientMessage:

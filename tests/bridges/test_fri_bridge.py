@@ -221,7 +221,7 @@ def test_quality_below_ok_stops_commanding_and_the_arm_reads_lost(
         assert driver.run_until(lambda: axes.status == "ok")
         axes.set_interlock(True)
         axes.set_targets({"lwr_arm_0_joint": 2.0})
-        assert driver.run_until(lambda: krc.commanded[0] > 0.4)
+        assert driver.run_until(lambda: krc.commanded[0] > 0.2)  # moving (0.5 rad/s^2)
         krc.quality = FriQuality.BAD
         assert driver.run_until(lambda: axes.status == "lost", timeout=2.0)
         assert bridge.problem is not None and "quality BAD" in bridge.problem
@@ -285,12 +285,15 @@ def test_interpolation_never_exceeds_the_limits_or_the_velocity(
 
 
 def test_the_interpolator_spreads_each_target_over_the_target_period() -> None:
-    """At a 1 ms cycle, a 10 ms target step within the velocity limit is reached in 10 even
-    steps; a large one is velocity-limited; random targets never leave the limits."""
+    """At a 1 ms cycle, a lone 10 ms target step within the velocity limit waits one target
+    period (the queue's latency), then is reached in 10 even steps; a large one is
+    velocity-limited; random targets never leave the limits."""
     lower, upper, vmax = np.full(2, -1.0), np.full(2, 1.0), np.full(2, 2.0)
     interp = JointInterpolator(lower, upper, vmax, target_period=0.01)
     interp.start(np.zeros(2))
     interp.retarget(np.array([0.01, -0.5]))
+    waiting = np.array([interp.step(0.001) for _ in range(10)])
+    assert np.all(waiting == 0.0)
     path = np.array([interp.step(0.001) for _ in range(10)])
     assert path[:, 0] == pytest.approx(np.linspace(0.001, 0.01, 10))
     assert path[-1, 1] == pytest.approx(-0.02)  # 10 steps at 2 rad/s
@@ -333,3 +336,39 @@ def test_the_fri_bridge_drives_the_arm_only() -> None:
     """Hand joints on FRI are a configuration error naming the fix."""
     with pytest.raises(ConfigError, match="another backend"):
         FriBridge(HAND_SPECS, FriBridgeSettings(), MonotonicClock())
+
+
+def test_the_arm_gets_commands_within_its_velocity_and_acceleration_limits(
+    port: int, bridge: FriBridge
+) -> None:
+    """An axis move at full speed and a braking stop through the AxisManager and the bridge:
+    every FRI cycle's command stays within the joint's speed and its stop deceleration (the
+    most the AxisManager commands), and the stop never turns the joint back."""
+    krc = FakeKrc(port, state=FriState.CMD)
+    try:
+        driver, axes = driver_for(bridge)
+        assert driver.run_until(lambda: axes.status == "ok")
+        axes.set_interlock(True)
+        joint = ARM_JOINTS.index("lwr_arm_5_joint")
+        axes.start_moving("lwr_arm_5_joint", 10.0)  # clipped to the joint's maximum speed
+        speed = axes.commanded_velocity
+        assert driver.run_until(lambda: speed()["lwr_arm_5_joint"] >= 0.45)  # 0.9 s of ticks
+        moving = len(krc.positions(FriState.CMD))
+        axes.stop()
+        assert driver.run_until(lambda: not axes.braking)
+        driver.run_until(lambda: False, timeout=0.3)
+        path = np.array(krc.positions(FriState.CMD))
+        v = np.diff(path, axis=0) / CYCLE
+        a = np.diff(v, axis=0) / CYCLE
+        spec = ARM_SPECS[joint]
+        assert np.abs(v[:, joint]).max() > 0.3  # it did move fast
+        assert np.all(np.abs(v) <= VMAX + F32 / CYCLE)
+        decel = np.array([s.stop_deceleration for s in ARM_SPECS])
+        assert np.all(np.abs(a) <= decel + 2 * F32 / CYCLE**2)
+        # the targets come from this test's loop, at 100 Hz give or take the machine's load;
+        # gaps of tens of ms may cost a fraction of a milliradian, never a reversal
+        back = np.diff(path[moving - 1 :, joint])
+        assert np.all(back >= -1e-3), f"the stop turned back: {back.min()} at {back.argmin()}"
+        assert spec.stop_deceleration > spec.acceleration
+    finally:
+        krc.close()

@@ -222,7 +222,7 @@ def arm_gesture() -> Session:
     tri = {1: (900.0, 900.0), 2: (1100.0, 600.0), 3: (1250.0, 850.0)}
     s.down(tri).wait(1400)
     s.move(lambda u: shifted(tri, 250 * u, -150 * u), 900, rate_hz=90)
-    s.wait(2400).up([1, 2, 3]).wait(100).interlock(False).wait(50)
+    s.wait(16000).up([1, 2, 3]).wait(100).interlock(False).wait(50)
     return s
 
 
@@ -269,8 +269,8 @@ def fingertips_lift_return() -> Session:
 
 
 def interlock_release() -> Session:
-    """The interlock is released in the middle of a pinch: the robot stops where it is
-    (targets := measured) and stays there while the fingers go on; engaging again resumes
+    """The interlock is released in the middle of a pinch: the hand brakes to rest (targets :=
+    where it comes to rest) and stays there while the fingers go on; engaging again resumes
     nothing until the gesture moves."""
     s = Session(ANDROID)
     s.wait(20).send("mode", mode="synergy_absolute").wait(20).send("synergy", name="g3")
@@ -304,8 +304,8 @@ def heartbeat_loss() -> Session:
 
 
 def stop_axes() -> Session:
-    """Axis screen: constant-speed moves of a finger joint and an arm joint, ``stop`` (targets
-    := measured), a zero velocity, and a move refused while the interlock is released."""
+    """Axis screen: constant-speed moves of a finger joint and an arm joint, ``stop`` (a braking
+    stop), a zero velocity, and a move refused while the interlock is released."""
     s = Session(IPAD)
     s.wait(20).send("mode", mode="axes").wait(30)
     s.send("axis", joint="FFJ3", velocity=0.8).wait(100)  # refused: interlock released
@@ -330,7 +330,7 @@ def all_zero() -> Session:
         {"type": "all_zero", "t": round(s.t, 3)},
         "all_zero.confirm: is required but missing",
     ).wait(200)
-    s.send("all_zero", confirm=True).wait(1500)
+    s.send("all_zero", confirm=True).wait(6000)
     s.interlock(False).wait(50)
     return s
 
@@ -341,8 +341,8 @@ def arm_teleop() -> Session:
     s = Session(ANDROID)
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
     for step in ([0.01, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0, 0, -0.01], [0, 0, -0.01]):
-        s.send("arm", step=step).wait(250)
-    s.send("arm", home=True).wait(600)
+        s.send("arm", step=step).wait(1500)
+    s.send("arm", home=True).wait(4000)
     s.interlock(False).wait(50).send("arm", step=[0, 0.01, 0]).wait(100)
     return s
 
@@ -361,20 +361,62 @@ def plane_fingertips() -> Session:
 
 
 def speed_scale() -> Session:
-    """The live speed scale under a ceiling of 0.8 (``speed_scale.toml``): an arm joint's
-    constant-speed move slows to a quarter when the scale goes from 0.8 to 0.2 mid-move; 0.9,
-    above the ceiling, is refused and changes nothing; back at 0.8, All Zero's move slows down
-    the same way when the scale is lowered again (with the interlock released, too)."""
+    """The live speed scale under a ceiling of 0.8 (``speed_scale.toml``): a finger joint's
+    constant-speed move at 0.8 of its maximum brakes to rest when the scale drops to 0.2, below
+    its speed (PROTOCOL.md "Stopping"); 0.9, above the ceiling, is refused and changes nothing;
+    the next move goes at 0.2 of the maximum; back at 0.8, All Zero's arm move first speeds up
+    beyond 0.2 and then brakes to rest when the scale is lowered again; with the interlock
+    released a new scale moves nothing."""
     s = Session(ANDROID, config="speed_scale.toml")
     s.wait(20).send("mode", mode="axes").wait(30).interlock(True).wait(50)
-    s.send("axis", joint="lwr_arm_0_joint", velocity=-10.0).wait(400)  # -v_max * 0.8
-    s.send("speed_scale", value=0.2).wait(400)
+    s.send("axis", joint="FFJ3", velocity=10.0).wait(400)  # v_max * 0.8
+    s.send("speed_scale", value=0.2).wait(400)  # below the joint's speed: a stop
     s.send("speed_scale", value=0.9).wait(200)  # refused: above the ceiling
-    s.send("axis", joint="lwr_arm_0_joint", velocity=0.0).wait(100)
-    s.send("speed_scale", value=0.8).wait(50).send("all_zero", confirm=True).wait(300)
-    s.send("speed_scale", value=0.2).wait(400)
+    s.send("axis", joint="FFJ3", velocity=-10.0).wait(500)  # -v_max * 0.2
+    s.send("axis", joint="FFJ3", velocity=0.0).wait(200)
+    s.send("speed_scale", value=0.8).wait(50).send("all_zero", confirm=True).wait(3000)
+    s.send("speed_scale", value=0.2).wait(1500)  # below the arm's speed by now: a stop
     s.interlock(False).wait(50).send("speed_scale", value=0.1).wait(50)
     return s
+
+
+def physics_reset() -> Session:
+    """On the physics backend (``physics_reset.toml``): the palm goes down 5 cm in 1 cm
+    tele-op steps above the objects, the scene is reset (the objects stay where they rest),
+    the palm goes home; the records carry the objects' poses (``scene``)."""
+    s = Session(ANDROID, config="physics_reset.toml")
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    for _ in range(5):
+        s.send("arm", step=[0, 0, -0.01]).wait(250)
+    s.wait(2500).send("scene_reset").wait(300)  # the jerk-limited arm arrives meanwhile
+    s.send("arm", home=True).wait(4000)
+    s.interlock(False).wait(50).send("scene_reset").wait(50)
+    return s
+
+
+def _grasp(config: str, over: list[list[float]], synergy: str) -> Session:
+    """On the physics backend with the real synergies: 1 cm tele-op steps ``over`` (x, y at
+    the safe box's top), then 12 down to z = 1.05 m; ``synergy`` at full amplitudes closes the
+    hand; 12 steps up to z = 1.17 m lift the object, and the hand holds it for 2.5 s."""
+    s = Session(ANDROID, config=config)
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    for step in [*over, *[[0.0, 0.0, -0.01]] * 12]:
+        s.send("arm", step=step).wait(120)
+    s.wait(9000)  # the jerk-limited arm gets there
+    s.send("mode", mode="synergy_absolute").wait(30).send("synergy", name=synergy)
+    s.wait(30).send("amplitudes", preset="max").wait(1500)
+    s.send("mode", mode="arm").wait(30)
+    for _ in range(12):
+        s.send("arm", step=[0.0, 0.0, 0.01]).wait(120)
+    s.wait(6000).interlock(False).wait(50)
+    return s
+
+
+def grasp_cube() -> Session:
+    """``_grasp`` of the cube at (-0.12, -1.05) with g1 (tripod), the palm 0.09 m behind it
+    (so the fingers reach over it); ``grasp_cube.toml``."""
+    over = [[-0.01, 0.01, 0.0]] * 12 + [[0.0, 0.01, 0.0]] * 12
+    return _grasp("grasp_cube.toml", over, "g1")
 
 
 def malformed() -> Session:
@@ -399,6 +441,8 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "arm_teleop": arm_teleop,
     "plane_fingertips": plane_fingertips,
     "speed_scale": speed_scale,
+    "physics_reset": physics_reset,
+    "grasp_cube": grasp_cube,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})

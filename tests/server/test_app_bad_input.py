@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
-from test_app_harness import TOKEN, Talk, make_app, stopped, targets, ws_url
+from test_app_harness import HELLO, TOKEN, Talk, make_app, stopped, targets, ws_url
 
 from mtrc.touch.protocol import MAX_FRAME_BYTES
 
@@ -43,9 +43,7 @@ BAD_FRAMES = {
 
 @pytest.fixture
 def client(tmp_path: Path) -> Iterator[TestClient]:
-    with TestClient(
-        make_app(tmp_path, message_burst=60, message_rate_hz=60, flood_messages=40)
-    ) as c:
+    with TestClient(make_app(tmp_path, message_burst=60, message_rate_hz=60)) as c:
         yield c
 
 
@@ -117,15 +115,23 @@ def test_second_would_be_controller_is_refused(client: TestClient) -> None:
     assert targets(after) == targets(before)
 
 
-def test_rate_limit_answers_with_an_error_and_keeps_the_socket(client: TestClient) -> None:
-    """A burst beyond the rate limit gets one `rate_limited` error; the socket stays open."""
-    with client.websocket_connect(ws_url()) as ws:
+def test_rate_limit_answers_with_an_error_and_keeps_the_socket(tmp_path: Path) -> None:
+    """A burst beyond the rate limit gets one `rate_limited` error; the socket stays open (100
+    frames: beyond a burst of 10 unless they took 1.5 s, below the flood limit of 120 in 1 s)."""
+    app = make_app(tmp_path, message_burst=10, message_rate_hz=60)
+    with TestClient(app) as client, client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
-        for _ in range(75):
+        talk.send(HELLO)
+        for _ in range(100):
             ws.send_text('{"type": "heartbeat", "t": 1}')
         assert talk.error()["code"] == "rate_limited"
-    with client.websocket_connect(ws_url()) as ws:
-        assert Talk(ws).fresh_state()["type"] == "state"
+        acked = False
+        for _ in range(200):  # the same socket answers again once the bucket has refilled
+            beat = talk.send({"type": "heartbeat"})
+            acked = any(talk.next_of("state")["ack_t"] == beat for _ in range(3))
+            if acked:
+                break
+        assert acked
 
 
 def test_flood_closes_the_socket_and_stops_the_robot(client: TestClient) -> None:
@@ -139,8 +145,10 @@ def test_flood_closes_the_socket_and_stops_the_robot(client: TestClient) -> None
             ws.send_text('{"type": "heartbeat", "t": 1}')
         assert talk.closed_with() == 1008
     with client.websocket_connect(ws_url()) as ws:
-        state = Talk(ws).fresh_state()
-    assert stopped(state)
+        talk = Talk(ws)
+        state = talk.fresh_state()
+        assert not state["interlock"]
+        assert stopped(talk.rests(state))
     assert client.get("/healthz").status_code == 200
 
 
@@ -155,7 +163,8 @@ def test_huge_frame_closes_the_socket(client: TestClient) -> None:
 
 def test_heartbeat_loss_stops_the_robot(client: TestClient) -> None:
     """When the controller's heartbeats stop (interlock still held), the robot stops within
-    the watchdog's 250 ms and the state's interlock reads false."""
+    the watchdog's 250 ms (the state's interlock reads false) and brakes to rest, holding the
+    targets it set at the stop."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -163,14 +172,15 @@ def test_heartbeat_loss_stops_the_robot(client: TestClient) -> None:
         talk.send({"type": "axis", "joint": "lwr_arm_3_joint", "velocity": 0.3})
         talk.hold_for(0.1)
         state = talk.state_where(lambda s: not s["interlock"])  # no more heartbeats
-        held = talk.state_where(lambda s: s["t"] > state["t"] + 200)
-    assert stopped(state)
+        rest = talk.rests(state)
+        held = talk.state_where(lambda s: s["t"] > rest["t"] + 200)
+    assert stopped(rest)
     assert targets(held) == targets(state)
 
 
 def test_socket_dropped_mid_gesture_stops_the_robot(client: TestClient) -> None:
     """A controller whose socket drops in the middle of a pinch, interlock held, stops the
-    robot at once; another page sees it stopped and can take over."""
+    robot at once (it brakes to rest); another page sees it stopped and can take over."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -190,8 +200,8 @@ def test_socket_dropped_mid_gesture_stops_the_robot(client: TestClient) -> None:
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         state = talk.fresh_state()
-        assert stopped(state)
-        assert state["gestures"] == []
+        assert not state["interlock"] and state["gestures"] == []
+        assert stopped(talk.rests(state))
         assert talk.control()["role"] == "controller"
 
 

@@ -59,6 +59,7 @@ def test_heartbeat_is_acknowledged_for_latency(client: TestClient) -> None:
     """The state's `ack_t` echoes the `t` of this client's latest heartbeat, observer or not."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
+        talk.send(HELLO)
         beat = talk.send({"type": "heartbeat"})
         assert talk.state_where(lambda s: s["ack_t"] == beat)["role"] == "observer"
 
@@ -157,8 +158,9 @@ def test_axis_moves_one_joint_and_zero_velocity_stops_it(client: TestClient) -> 
     assert all(first[n] == start[n] for n in start if n != joint)
 
 
-def test_stop_copies_measured_into_targets(client: TestClient) -> None:
-    """`stop` ends a move: every current target equals its target at once."""
+def test_stop_brakes_a_move_to_rest(client: TestClient) -> None:
+    """`stop` ends a move: the targets become where the robot comes to rest, at once, and
+    every current target gets there (PROTOCOL.md "Stopping")."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -167,7 +169,8 @@ def test_stop_copies_measured_into_targets(client: TestClient) -> None:
         talk.hold_for(0.15)
         talk.send({"type": "stop"})
         state = talk.fresh_state()
-    joints = state["joints"]
+        rest = talk.rests(state)
+    joints = rest["joints"]
     assert joints["target"] == joints["current_target"]
 
 
@@ -207,7 +210,8 @@ def test_moves_without_the_interlock_are_refused(client: TestClient) -> None:
 
 
 def test_interlock_release_stops_the_robot(client: TestClient) -> None:
-    """Releasing the interlock stops a move at once and the state's interlock reads false."""
+    """Releasing the interlock stops a move at once (the robot brakes to rest and holds) and
+    the state's interlock reads false."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -216,9 +220,10 @@ def test_interlock_release_stops_the_robot(client: TestClient) -> None:
         talk.hold_for(0.1)
         talk.send({"type": "interlock", "engaged": False})
         state = talk.fresh_state()
+        rest = talk.rests(state)
         talk.hold_for(0.1)
         later = talk.fresh_state()
-    assert stopped(state)
+    assert stopped(rest)
     assert targets(later) == targets(state)
 
 
@@ -275,6 +280,7 @@ def test_speed_scale_from_the_controller_only(client: TestClient) -> None:
         controller.send({"type": "speed_scale", "value": 0.3})
         seen = observer.state_where(lambda s: s["speed_scale"]["value"] == 0.3)
         assert seen["speed_scale"] == {"value": 0.3, "max": 1.0}
+        observer.send(HELLO)
         observer.send({"type": "speed_scale", "value": 0.05})
         error = observer.error()
         assert (error["code"], error["ref"]) == ("not_controller", "speed_scale")
