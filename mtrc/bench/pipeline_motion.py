@@ -2,9 +2,10 @@
 generator and what the operator sees of it.
 
 - ``motion_generator_31``: the cost of one ``AxisManager.tick()`` for the robot's 31 joints
-  (``time_ms``), with new hand targets every tick (a synergy gesture at 100 Hz) and new arm
-  targets every 5th tick, so the generator recalculates both groups most ticks. Goal: p99 <=
-  0.3 ms, so the 100 Hz loop keeps its slack.
+  in CPU time of the calling thread (``cpu_ms``) and in wall time (``time_ms``, which also
+  counts the moments another process had the core), with new hand targets every tick (a
+  synergy gesture at 100 Hz) and new arm targets every 5th tick, so the generator recalculates
+  both groups most ticks. Goal: CPU p99 <= 0.3 ms, so the 100 Hz loop keeps its slack.
 - ``motion_braking``: per arm joint, the braking distance [rad] and time [s] of a stop at full
   speed (``joints``; ``time_ms`` over the seven joints). The joint runs a constant-speed move
   at its maximum speed on a virtual clock, with its range widened so that it can reach full
@@ -56,29 +57,33 @@ def _ready(model: RobotModel, wide: bool = False) -> AxisManager:
 
 
 def generator_cost(model: RobotModel, ticks: int) -> report.Result:
-    """``motion_generator_31``: wall time of ``tick()`` with targets changing (module doc)."""
+    """``motion_generator_31``: CPU and wall time of ``tick()`` with targets changing (module
+    doc)."""
     axes = _ready(model)
     rng = np.random.default_rng(0)
     hand = np.array([HOME_POSE[j] for j in HAND_JOINTS])
     arm = np.array([HOME_POSE[j] for j in ARM_JOINTS])
     times: list[float] = []
+    cpu: list[float] = []
     for k in range(ticks):
         hand = hand + rng.normal(0.0, 0.01, len(hand))
         axes.set_targets(dict(zip(HAND_JOINTS, hand.tolist(), strict=True)))
         if k % 5 == 0:
             arm = arm + rng.normal(0.0, 0.005, len(arm))
             axes.set_targets(dict(zip(ARM_JOINTS, arm.tolist(), strict=True)))
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         axes.tick()
+        cpu.append((time.thread_time() - start_cpu) * 1000.0)
         times.append((time.perf_counter() - start) * 1000.0)
-    stats = report.time_stats(times)
-    p99 = stats["p99"]
+    cpu_stats = report.time_stats(cpu)
+    p99 = cpu_stats["p99"]
     return {
         "bench": "motion_generator_31",
         "solver": SOLVER,
         "n": ticks,
         "success_rate": 1.0,
-        "time_ms": stats,
+        "time_ms": report.time_stats(times),
+        "cpu_ms": cpu_stats,
         "joints": len(axes.names),
         "goal_p99_ms": GENERATOR_GOAL_MS,
         "goals_met": {"p99": p99 is not None and p99 <= GENERATOR_GOAL_MS},
@@ -211,8 +216,10 @@ def line(r: report.Result) -> str:
             f"{r['mean_speed_m_s']:.3f} m/s, peak {r['peak_speed_m_s']:.3f} m/s, tilt <= "
             f"{r['max_tilt_deg']:.2f} deg, off the line <= {1000 * r['max_off_line_m']:.1f} mm"
         )
+    cpu = r["cpu_ms"]
     return (
-        f"{r['bench']}: n={r['n']} p50 {t['p50']:.4f} ms p99 {t['p99']:.4f} ms "
+        f"{r['bench']}: n={r['n']} CPU p50 {cpu['p50']:.4f} ms p99 {cpu['p99']:.4f} ms "
+        f"max {cpu['max']:.4f} ms; wall p50 {t['p50']:.4f} ms p99 {t['p99']:.4f} ms "
         f"max {t['max']:.4f} ms"
     )
 

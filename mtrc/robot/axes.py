@@ -562,8 +562,9 @@ class AxisManager:
             moving = self._aim[idx] == AIM_VELOCITY
             if moving.any():
                 self._target[idx[moving]] = gen.position[moving]
-        self._current[at] = np.clip(gen.position, self._lower[at], self._upper[at])
-        return not np.array_equal(before, gen.position)
+        # np.minimum/np.maximum: the same values as np.clip at a fraction of its call overhead
+        self._current[at] = np.minimum(np.maximum(gen.position, self._lower[at]), self._upper[at])
+        return bool((before != gen.position).any())
 
     def _guard_limits(self, idx: IntArray, gen: GroupGenerator) -> None:
         """A constant move that could not stop before its limit at the motion acceleration

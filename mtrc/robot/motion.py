@@ -92,6 +92,8 @@ class GroupGenerator:
         self._zeros = [0.0] * n
         self._amax_list = self._amax.tolist()
         self._aims: tuple[int, ...] = ()
+        self._position_inputs = False
+        """Whether ``_in`` holds the all-position inputs (zero target velocity, motion limits)."""
         self._planner = Ruckig(n)  # offline: where a brake now would end
         self._plan_in = InputParameter(n)
         self._plan_in.control_interface = ControlInterface.Velocity
@@ -113,10 +115,9 @@ class GroupGenerator:
 
     def at_rest(self, target: FloatArray) -> bool:
         """Whether every joint stands still exactly on ``target`` [rad] (nothing to compute)."""
-        return bool(
-            np.array_equal(self.position, target)
-            and not self.velocity.any()
-            and not self.acceleration.any()
+        # cheapest test first: a moving group (the common case while targets stream) fails it
+        return not (
+            self.velocity.any() or self.acceleration.any() or (self.position != target).any()
         )
 
     def rest_positions(self, decel: FloatArray) -> FloatArray:
@@ -169,9 +170,12 @@ class GroupGenerator:
         all_position = not any(aim_list)  # AIM_POSITION == 0: the common case, cheaply
         if all_position:
             inp.target_position = target.tolist()
-            inp.target_velocity = self._zeros
-            inp.max_acceleration = self._amax_list
+            if not self._position_inputs:  # the zero target velocity and motion limits stay set
+                inp.target_velocity = self._zeros
+                inp.max_acceleration = self._amax_list
+                self._position_inputs = True
         else:
+            self._position_inputs = False
             stopping = aims == AIM_STOP
             inp.target_position = np.where(aims == AIM_POSITION, target, self.position).tolist()
             inp.target_velocity = np.where(aims == AIM_VELOCITY, velocity, 0.0).tolist()
@@ -207,6 +211,7 @@ class GroupGenerator:
         """Fallback: every joint to velocity 0, unsynchronised (always solvable)."""
         inp = self._in
         self._aims = (AIM_STOP,) * self._n
+        self._position_inputs = False
         inp.per_dof_control_interface = [ControlInterface.Velocity] * self._n
         inp.per_dof_synchronization = [Synchronization.No] * self._n
         inp.target_velocity = [0.0] * self._n

@@ -134,7 +134,8 @@ def test_the_motion_figures_are_what_an_operator_would_see(run: Run) -> None:
     rest within 2 s, forwards; the far palm goal is reached, straight and level."""
     cost = run.results["motion_generator_31"]
     assert cost["joints"] == 31 and cost["n"] > 1000
-    assert 0.0 < cost["time_ms"]["p50"] <= cost["time_ms"]["p99"] <= cost["time_ms"]["max"]
+    for clock in ("time_ms", "cpu_ms"):
+        assert 0.0 < cost[clock]["p50"] <= cost[clock]["p99"] <= cost[clock]["max"]
     braking = run.results["motion_braking"]["joints"]
     assert len(braking) == 7
     for joint in braking.values():
