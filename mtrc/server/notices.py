@@ -27,7 +27,13 @@ NOT_APPLIED: Final = (
     "the interlock is off: the robot does not follow your fingers. Hold the round button with "
     "one finger while the others move"
 )
-"""The notice of gestures that were followed but not applied."""
+"""The notice of gestures that were followed but not applied (the interlock is off)."""
+
+BRAKING: Final = (
+    "the robot is braking to a stop: it does not follow your fingers until it stands still, "
+    "then it takes your next move"
+)
+"""The notice of gestures that were followed but not applied (a braking stop is under way)."""
 
 _SIDES: Final = (("left", "right"), ("near", "far"), ("bottom", "top"))
 """The safe box's sides per axis: (low, high)."""

@@ -99,7 +99,14 @@ from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
-from mtrc.server.notices import NOT_APPLIED, Notices, clip_detail, edge_detail, ik_detail
+from mtrc.server.notices import (
+    BRAKING,
+    NOT_APPLIED,
+    Notices,
+    clip_detail,
+    edge_detail,
+    ik_detail,
+)
 from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
@@ -628,8 +635,8 @@ class Runtime:
         moved = self._mode == "fingertips" and self._fingertips.feed(message.events)
         if moved and self._accepting():
             self._post(self._fingertips.new_goal(self._robot_state()))
-        elif moved and self.axes.initialized:
-            self._notices.post(NOT_APPLIED, repeat=False)
+        elif moved:
+            self._not_applied()
 
     def _apply_gestures(self, events: list[GestureEvent]) -> None:
         """Pass gesture events to the synergy screens' control; its targets reach the robot
@@ -647,8 +654,8 @@ class Runtime:
             edge = edge_detail(update.palm.position, self._box, "the palm target")
             if edge is not None:
                 self._notices.post(edge, repeat=False)
-        elif (update.palm is not None or update.hand is not None) and self.axes.initialized:
-            self._notices.post(NOT_APPLIED, repeat=False)
+        elif update.palm is not None or update.hand is not None:
+            self._not_applied()
 
     def _apply_synergy(self, update: SynergyUpdate) -> None:
         if update.hand is not None and self._accepting():
@@ -742,6 +749,16 @@ class Runtime:
 
     def _accepting(self) -> bool:
         return self.axes.initialized and self.axes.interlock_engaged and not self.axes.braking
+
+    def _not_applied(self) -> None:
+        """Say why the fingers' latest move was followed but not applied: the interlock is off,
+        or a braking stop is under way (nothing while the robot initialises: its status says
+        so)."""
+        if not self.axes.initialized:
+            return
+        self._notices.post(
+            NOT_APPLIED if not self.axes.interlock_engaged else BRAKING, repeat=False
+        )
 
     # -- reports -------------------------------------------------------------------------------
 

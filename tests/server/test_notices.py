@@ -1,5 +1,5 @@
 """Every non-movement has a sentence: IK codes in ``state.ik.detail``, and ``state.notice`` for
-targets kept in the safe box and gestures not applied with the interlock off."""
+targets kept in the safe box and gestures not applied (the interlock off, a braking stop)."""
 
 from __future__ import annotations
 
@@ -97,3 +97,24 @@ def test_a_pinch_with_the_interlock_off_is_a_notice_once(page: Page) -> None:
     page.send("interlock", engaged=False)
     page.pointers((1, "move", 500.0, 700.0), (2, "move", 1400.0, 720.0))
     assert page.runtime.state()["notice"]["n"] == notice["n"] + 1
+
+
+def test_a_pinch_while_the_robot_brakes_says_it_brakes(page: Page) -> None:
+    """With the interlock held, a speed-scale drop below a moving joint's speed brakes the
+    robot; a pinch during the braking is not applied and the notice says the robot is braking
+    (not that the interlock is off), and the hand's targets stay where the brake puts them."""
+    page.send("mode", mode="synergy_absolute")
+    page.engage()
+    page.pointers((1, "down", 800.0, 700.0), (2, "down", 1100.0, 720.0))
+    page.send("axis", joint="LFJ4", velocity=10.0)
+    page.wait(0.4)
+    page.send("speed_scale", value=0.1)
+    assert page.runtime.axes.braking
+    before = page.joints()
+    for k in range(1, 6):
+        page.pointers((1, "move", 800.0 - 20 * k, 700.0), (2, "move", 1100.0 + 20 * k, 720.0))
+    assert page.runtime.axes.braking, "the pinch came while the robot was still braking"
+    notice = page.runtime.state()["notice"]
+    assert notice is not None and "braking" in notice["detail"]
+    assert "interlock is off" not in notice["detail"]
+    assert page.joints() == before
