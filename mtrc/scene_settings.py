@@ -20,7 +20,8 @@ Shapes and their ``size`` [m]:
 Defaults: a table top at z = 0.97 m. The seed puts the palm's home "about 20 cm above the
 plate" (palm home z = 1.17 m); the palm safe box reaches down to z = 1.05 m, where the palm's
 underside (0.012 m below the palm frame) is 6.8 cm above the table: low enough for the fingers
-to close around the objects below, which are 3..9 cm tall. The five default objects are
+to close around the objects below, which are 3..10 cm tall (the standing bottle, 10 cm, is
+grasped with the palm at 1.10 m). The five default objects are
 everyday things of their real size, mass and friction, spread under the hand's reach
 (fingertips reach about 0.19 m beyond the palm along world -y at home).
 """
@@ -100,13 +101,12 @@ class SceneObject(BaseModel):
 
 DEFAULT_OBJECTS: tuple[SceneObject, ...] = (
     SceneObject(
-        name="bottle",  # a 0.33 l plastic bottle, two thirds full, lying across the fingers
+        name="bottle",  # a 0.2 l plastic juice bottle, full, standing
         shape="cylinder",
-        size=(0.032, 0.17),
-        lying=True,
-        mass=0.25,
+        size=(0.025, 0.10),
+        mass=0.2,
         friction=0.4,
-        position=(0.10, -1.05),
+        position=(0.11, -1.05),
         color=(0.3, 0.6, 0.9),
     ),
     SceneObject(

@@ -419,6 +419,95 @@ def grasp_cube() -> Session:
     return _grasp("grasp_cube.toml", over, "g1")
 
 
+def _pinch_closed(s: Session, synergy: str) -> Session:
+    """On the absolute synergy screen: select ``synergy``, put two fingers down 11.5 cm apart
+    one above the other in the middle of the screen (alpha1 = +50, the hand open; alpha2 =
+    alpha3 = 0) and pinch them to 2 cm (alpha1 = -50, as closed as the synergy goes), lift
+    them; the amplitudes stay."""
+    s.send("mode", mode="synergy_absolute").wait(30).send("synergy", name=synergy).wait(30)
+    mm = s.geometry["px_per_mm"]
+    cx, cy = s.geometry["width"] / 2, s.geometry["height"] / 2
+    wide = {1: (cx, cy - 57.5 * mm), 2: (cx, cy + 57.5 * mm)}
+    tight = {1: (cx, cy - 10.0 * mm), 2: (cx, cy + 10.0 * mm)}
+    s.down(wide).wait(400)
+    s.move(lambda u: {i: lerp(wide[i], tight[i], u) for i in wide}, 800)
+    return s.wait(1500).up([1, 2]).wait(100)
+
+
+def _bottle_grasp() -> Session:
+    """The standing bottle (``grasp_bottle.toml``: the default scene, the real synergies):
+    tele-op steps take the palm 10 cm right and 27 cm away from home and 7 cm down, to
+    (0.10, -0.93, 1.10) m, 11.8 cm behind the bottle's axis and 8 cm above the table; a pinch
+    closes g1 around it (thumb, first and middle finger pads on it, ring and little finger
+    curled); 7 steps up lift it to the top of the safe box, 7 cm.
+
+    Chosen with ``probe_grasp.py``: every offset of the bottle within +-5 mm in x and y (2.5 mm
+    grid) is lifted 7.1..7.3 cm and held, so this placement is the centre of a region wider
+    than the probe; approaching in another order (the y steps first, or diagonally), which
+    leaves the arm in another redundant posture, lifts it the same. The power-grasp synergy
+    the issue asks for does not exist among g1..g8 (synergies/README.md: precision and
+    intermediate grasps only); g1 closed fully wraps the 5 cm bottle best (g2 lifts it too,
+    6.1..6.9 cm over the same grid)."""
+    s = Session(ANDROID, config="grasp_bottle.toml")
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    steps = [[0.01, 0.0, 0.0]] * 10 + [[0.0, 0.01, 0.0]] * 27 + [[0.0, 0.0, -0.01]] * 7
+    for step in steps:
+        s.send("arm", step=step).wait(120)
+    s.wait(9000)  # the jerk-limited arm gets there
+    _pinch_closed(s, "g1")
+    s.send("mode", mode="arm").wait(30)
+    for _ in range(7):
+        s.send("arm", step=[0.0, 0.0, 0.01]).wait(120)
+    return s.wait(6000)
+
+
+def grasp_bottle() -> Session:
+    """``_bottle_grasp``: the bottle is lifted 7 cm and held for 2.5 s and more."""
+    return _bottle_grasp().interlock(False).wait(50)
+
+
+def drop_all_zero() -> Session:
+    """``_bottle_grasp`` (``drop_all_zero.toml``, the same settings), then the axes screen's
+    All Zero: the hand opens flat (every hand joint to 0) as the arm heads for its zero
+    posture, and the bottle falls."""
+    s = _bottle_grasp()
+    s.send("mode", mode="axes").wait(30).send("all_zero", confirm=True).wait(8000)
+    return s.interlock(False).wait(50)
+
+
+def fingertips_cube() -> Session:
+    """The fingertip screen lifts the cube with three fingers (``fingertips_cube.toml``: the
+    default scene, the palm box's bottom 5 cm lower, at 1.00 m, so that the fingertip plane
+    can come down to the cube's middle). The plane goes 12 cm left (world -x) and 3 cm up, to
+    1.10 m; thumb, first and middle finger touch down 4 cm around the cube's place on the
+    screen (the hand comes over it, above it); the plane comes down 10 cm around the cube; the
+    fingers pinch 2 cm each towards it (their goals 5 mm inside it, so the fingertips press);
+    10 cm of plane up lift it, then 3 s of holding; the fingers lift last (the hand holds)."""
+    s = Session(IPAD, config="fingertips_cube.toml")
+    s.wait(20).send("mode", mode="fingertips").wait(30).interlock(True).wait(50)
+    for offset in [[-0.01, 0.0, 0.0]] * 12 + [[0.0, 0.0, 0.01]] * 3:
+        s.send("plane", offset=offset).wait(60)
+    mm = s.geometry["px_per_mm"]
+    cube = (100.0, 50.0)  # the cube's place on the screen [mm]: world (-0.12, -1.05)
+
+    def at(dx: float, dy: float) -> Point:
+        return ((cube[0] + dx) * mm, (cube[1] + dy) * mm)
+
+    open_ = {1: at(-0.5, 40.0), 2: at(-11.0, -40.0), 3: at(11.0, -40.0)}
+    closed = {1: at(-0.5, 20.0), 2: at(-11.0, -20.0), 3: at(11.0, -20.0)}
+    s.down({1: open_[1]}).wait(40).down({2: open_[2]}).wait(40).down({3: open_[3]})
+    s.wait(15000)  # the hand comes over, in 2 cm legs
+    for _ in range(10):
+        s.send("plane", offset=[0.0, 0.0, -0.01]).wait(500)
+    s.wait(2000)
+    s.move(lambda u: {i: lerp(open_[i], closed[i], u) for i in open_}, 600, rate_hz=60)
+    s.wait(2000)
+    for _ in range(10):
+        s.send("plane", offset=[0.0, 0.0, 0.01]).wait(500)
+    s.wait(3000).up([3]).wait(40).up([2]).wait(40).up([1]).wait(100)
+    return s.interlock(False).wait(50)
+
+
 def malformed() -> Session:
     """A log whose line 4 is a pointers frame with a string coordinate."""
     s = Session(SEED_TABLET)
@@ -443,6 +532,9 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "speed_scale": speed_scale,
     "physics_reset": physics_reset,
     "grasp_cube": grasp_cube,
+    "grasp_bottle": grasp_bottle,
+    "drop_all_zero": drop_all_zero,
+    "fingertips_cube": fingertips_cube,
     "malformed": malformed,
 }
 WITHOUT_GOLDEN = frozenset({"malformed"})

@@ -475,28 +475,59 @@ def test_physics_palm_goes_down_over_the_resting_objects(
     assert len(_by_type(records, "scene_reset")) == 2
 
 
-@pytest.mark.parametrize(("log", "thing"), [("grasp_cube", "cube")])
+def _object(record: Record, thing: str) -> Record:
+    """``thing``'s entry in the record's ``scene.objects``."""
+    found: Record = next(o for o in record["scene"]["objects"] if o["name"] == thing)
+    return found
+
+
+@pytest.mark.parametrize(
+    ("log", "thing", "mode"),
+    [
+        ("grasp_cube", "cube", "arm"),
+        ("grasp_bottle", "bottle", "arm"),
+        ("fingertips_cube", "cube", "fingertips"),
+    ],
+)
 def test_physics_grasp_lifts_the_object_and_holds_it(
-    outputs: dict[str, list[Record]], log: str, thing: str
+    outputs: dict[str, list[Record]], log: str, thing: str, mode: str
 ) -> None:
-    """On the physics backend with the real synergies: a grasp synergy at full amplitudes
-    around the object (g1 tripod for the cube), then 12 cm of
-    palm steps up, lift it at least 5 cm off the table, and it stays up (in the hand) for the
-    last 2 s; the other objects stay where they are."""
+    """On the physics backend: a grasp lifts the object at least 5 cm off the table and it
+    stays up (in the hand) for the last 2 s; the other objects stay where they are. The
+    grasps: g1 (tripod) at full amplitudes around the cube and g1 pinched fully closed around
+    the standing bottle, each followed by palm steps up to the top of the safe box (1.17 m);
+    and three fingers on the fingertip screen around the cube, lifted by the mapping plane."""
     records = outputs[log]
-
-    def position(r: Record) -> list[float]:
-        found = next(o for o in r["scene"]["objects"] if o["name"] == thing)
-        value: list[float] = found["position"]
-        return value
-
-    rest_z = position(records[0])[2]
+    rest_z = _object(records[0], thing)["position"][2]
     end_ms = records[-1]["t"]
     held = [r for r in records if r["t"] >= end_ms - 2000.0]
     assert len(held) > 30
-    assert all(position(r)[2] >= rest_z + 0.05 for r in held)
-    assert max(r["palm"][2] for r in records if r["palm"] is not None) == pytest.approx(1.17)
+    assert all(_object(r, thing)["position"][2] >= rest_z + 0.05 for r in held)
+    assert all(_object(r, thing)["on_table"] for r in held)  # up in the hand, not fallen
+    assert records[-1]["mode"] == mode
+    if mode == "arm":
+        palms = [r["palm"][2] for r in records if r["palm"] is not None]
+        assert max(palms) == pytest.approx(1.17)
+    else:
+        assert max(len(r["fingertips"]) for r in records) == 3
     start = {o["name"]: o["position"] for o in records[0]["scene"]["objects"]}
     for obj in records[-1]["scene"]["objects"]:
         if obj["name"] != thing:
             assert math.dist(obj["position"], start[obj["name"]]) < 0.002, obj["name"]
+
+
+def test_physics_all_zero_lets_the_held_bottle_fall(outputs: dict[str, list[Record]]) -> None:
+    """The bottle held 5 cm and more above the table (the grasp of ``grasp_bottle``), then All
+    Zero: every hand target goes to 0 (the hand opens flat) and the bottle falls: it ends at
+    rest low, standing or lying on the table (its centre no higher than when it stood there)
+    or fallen off it."""
+    records = outputs["drop_all_zero"]
+    rest_z = _object(records[0], "bottle")["position"][2]
+    zero = next(i for i, r in enumerate(records) if r["type"] == "all_zero")
+    assert _object(records[zero], "bottle")["position"][2] >= rest_z + 0.05
+    hand = [j for j in ALL_JOINTS if j not in ARM_JOINTS]
+    assert all(records[-1]["targets"][j] == 0.0 for j in hand)
+    last = _object(records[-1], "bottle")
+    assert last["position"][2] <= rest_z + 0.005 or not last["on_table"]
+    before = _object(records[-30], "bottle")["position"]
+    assert math.dist(before, last["position"]) < 0.002  # at rest
