@@ -12,6 +12,7 @@ import { Connection } from "./connection.js";
 import { InterlockButton } from "./interlock.js";
 import { Overlay } from "./overlay.js";
 import { onPress } from "./press.js";
+import { SceneControl } from "./scene.js";
 import { SpeedControl } from "./speed.js";
 import { Touchpad } from "./touchpad.js";
 import { ViewerPanel } from "./viewer.js";
@@ -54,6 +55,7 @@ const overlay = new Overlay($("#overlay"));
 const interlock = new InterlockButton($("#interlock"), send);
 const axes = new AxesScreen($("#axes-grid"), (message) => command(message), () => jog);
 const speed = new SpeedControl($("#speed-scale"), $("#speed-value"), (message) => command(message));
+const scene = new SceneControl($("#scene-panel"), $("#scene-reset"), $("#scene-detail"), (message) => command(message));
 const viewer = new ViewerPanel($("#viewer"), $("#viewer-frame"), $("#viewer-off"), $("#btn-viewer"), store);
 
 /** Send a message only the controller may send, or explain why not. */
@@ -270,6 +272,7 @@ conn.addEventListener("state", (e) => {
   showReadouts(lastState);
   if (mode === "axes") axes.update(lastState.joints);
   speed.update(lastState.speed_scale);
+  scene.update(lastState.scene);
   const tips = lastState.fingertips || [];
   overlay.track(tips);
   if (touchpad.down.size === 0) touchpad.forgetLifted(new Set(tips.map((f) => overlay.pointerOf(f))));
