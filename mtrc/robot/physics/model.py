@@ -22,6 +22,12 @@ Contacts: the robot collides with the objects and the plate, not with itself (th
 hand off the arm) nor with its own table (the arm stands on it); objects collide with
 everything. Friction cones are elliptic with ``impratio`` 10, MuJoCo's advice for grasping.
 
+Sleep: MuJoCo's island sleeping is on: an object at rest (every velocity below
+``opt.sleep_tolerance``, MuJoCo's default, for a while) is not simulated until something awake
+touches it or its state is set (``scene_reset``); the robot, always driven, never sleeps. The
+objects resting on the table cost nothing then; the price is that an object creeping slower
+than the tolerance stops (``mtrc bench physics`` and docs/physics.md: the figures).
+
 Scene (``SceneSettings``): the floor, a plate from the robot's table (z = 0.80 m) up to
 ``table_z``, and
 one free body per object resting on it, built from primitives, with its mass spread over its
@@ -158,6 +164,7 @@ def build_model(scene: SceneSettings, timestep: float = TIMESTEP_S) -> PhysicsMo
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
+    spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     _robot_contacts(spec)
     _drives(spec)
     _plate(spec, scene)

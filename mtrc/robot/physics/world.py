@@ -54,6 +54,10 @@ class PhysicsWorld:
         self.model = physics.model
         self.data = mujoco.MjData(self.model)
         self._table_z = table_z
+        self._qpos_index = np.asarray(physics.qpos, dtype=np.intp)
+        self._object_index = np.asarray(
+            [[a + i for i in range(7)] for a in physics.object_qpos], dtype=np.intp
+        ).reshape(-1, 7)
         self._commands = {joint: float(initial[joint]) for joint in physics.joints}
         for joint, address in zip(physics.joints, physics.qpos, strict=True):
             self.data.qpos[address] = self._commands[joint]
@@ -99,17 +103,17 @@ class PhysicsWorld:
 
     def positions(self) -> dict[str, float]:
         """Every joint's position [rad]."""
-        qpos, joints = self.data.qpos, self.physics.joints
-        return {j: float(qpos[a]) for j, a in zip(joints, self.physics.qpos, strict=True)}
+        values: list[float] = self.data.qpos[self._qpos_index].tolist()
+        return dict(zip(self.physics.joints, values, strict=True))
 
     def objects(self) -> list[ObjectPose]:
         """Every object's pose now."""
-        poses = []
-        for obj, address in zip(self.physics.objects, self.physics.object_qpos, strict=True):
-            x, y, z, qw, qx, qy, qz = (float(v) for v in self.data.qpos[address : address + 7])
-            on_table = math.isfinite(z) and z > self._table_z - FALL_DEPTH_M
-            poses.append(ObjectPose(obj.name, (x, y, z), (qx, qy, qz, qw), on_table))
-        return poses
+        rows: list[list[float]] = self.data.qpos[self._object_index].tolist()
+        low = self._table_z - FALL_DEPTH_M
+        return [
+            ObjectPose(obj.name, (x, y, z), (qx, qy, qz, qw), math.isfinite(z) and z > low)
+            for obj, (x, y, z, qw, qx, qy, qz) in zip(self.physics.objects, rows, strict=True)
+        ]
 
     def _place_objects(self) -> None:
         qpos, qvel = self.data.qpos, self.data.qvel
