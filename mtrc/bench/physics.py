@@ -2,18 +2,31 @@
 the full robot (31 joints) and the default scene's five objects.
 
 The physics does per 10 ms sample what ``MujocoRobot``'s thread does: take the commands, step
-five 2 ms steps, read every joint and every object's pose. The commands are a busy session:
-the fingers and thumb close and open (0.5 Hz), the wrist flexes the fingertips down to the
-objects' height and A1 swings the hand across the table (0.2 Hz), so contacts come and go.
-Figures: ``real_time_factor`` (simulated time / wall time), ``cpu_real_time_factor`` (/ this
-process's CPU time, what the physics costs on a machine shared with others),
+five 2 ms steps, read every joint and every object's pose. Two sessions:
+
+- ``busy`` (``physics_rtf``): the fingers and thumb close and open (0.5 Hz), the wrist flexes
+  the fingertips down to the objects' height and A1 swings the hand across the table (0.2 Hz);
+  the hand brushes an object now and then, the objects mostly rest.
+- ``grasp`` (``physics_grasp_rtf``): the joint commands of the golden bottle grasp
+  (``tests/logs/grasp_bottle.replay.jsonl``, its records' current targets, each held until the
+  next record), once through (24 s, also with ``--quick``): the arm comes over the standing
+  bottle, g1 closes on it, the palm lifts it 7 cm and holds it, so three fingertips press on
+  an object that is carried. Only where the repository's tests are at hand (not in the docker
+  image).
+
+Figures per session: ``real_time_factor`` (simulated time / wall time), ``cpu_real_time_factor``
+(/ this process's CPU time, what the physics costs on a machine shared with others),
 ``cpu_left_percent`` (of one core, when the physics runs at real time: 100 (1 - 1 / cpu
-factor)), and ``time_ms`` per sample (wall). Goal: real time factor >= 5, so a 100 Hz loop
-has room.
+factor)), ``machine_cpu_left_percent`` (of all the machine's cores: 100 cores - 100 / cpu
+factor), ``contacts_mean`` (contacts per step; a sleeping object's do not count: they are
+not computed), ``robot_contact_share`` (of the samples, those with the robot touching an
+object), ``lifted_m`` (the most any object rose) and ``time_ms`` per sample (wall). Goal:
+real time factor >= 5, so a 100 Hz loop has room.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -30,6 +43,11 @@ from mtrc.scene_settings import SceneSettings
 __all__ = ["BENCH", "benchmark", "main"]
 
 BENCH: Final = "physics_rtf"
+GRASP_BENCH: Final = "physics_grasp_rtf"
+GRASP_LOG: Final = (
+    Path(__file__).resolve().parents[2] / "tests" / "logs" / "grasp_bottle.replay.jsonl"
+)
+"""The golden bottle grasp's replay output (in a repository checkout)."""
 SOLVER: Final = "mujoco"
 GOAL_RTF: Final = 5.0
 FULL_S: Final = 60.0
@@ -48,26 +66,64 @@ def commands(t: float) -> dict[str, float]:
     return out
 
 
-def benchmark(seconds: float) -> dict[str, Any]:
-    """Simulate ``seconds`` of the busy session; the result record."""
+def grasp_commands(path: Path = GRASP_LOG) -> list[tuple[int, dict[str, float]]]:
+    """The golden grasp's commands: (sample index, every joint's current target [rad]) per
+    record of its replay output, the samples counted from its first record."""
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    t0 = records[0]["t"]
+    return [
+        (round((r["t"] - t0) / (SAMPLE_S * 1000.0)), dict(r["current_targets"])) for r in records
+    ]
+
+
+def _robot_touches_object(world: PhysicsWorld, objects: frozenset[int]) -> bool:
+    """Whether a robot geom touches an object now (the plate and floor are the world's)."""
+    model, data = world.model, world.data
+    for i in range(data.ncon):
+        a = int(model.body_rootid[model.geom_bodyid[data.contact.geom1[i]]])
+        b = int(model.body_rootid[model.geom_bodyid[data.contact.geom2[i]]])
+        if (a in objects) != (b in objects) and 0 not in (a, b):
+            return True
+    return False
+
+
+def benchmark(
+    seconds: float, session: str = "busy", grasp: list[tuple[int, dict[str, float]]] | None = None
+) -> dict[str, Any]:
+    """Simulate ``seconds`` of ``session`` (``busy`` or ``grasp``, whose ``grasp`` commands are
+    given and repeat); the result record."""
     scene = SceneSettings()
-    world = PhysicsWorld(build_model(scene), HOME_POSE, scene.table_z)
+    first = HOME_POSE if grasp is None else {**HOME_POSE, **grasp[0][1]}
+    world = PhysicsWorld(build_model(scene), first, scene.table_z)
+    objects = frozenset(int(world.model.body(o.name).id) for o in scene.objects)
     samples = round(seconds / SAMPLE_S)
+    schedule = dict(grasp) if grasp is not None else {}
+    period = grasp[-1][0] + 1 if grasp is not None else 0
     wall_ms: list[float] = []
+    contacts = touching = 0
+    start_z = [o.position[2] for o in world.objects()]
+    lift = 0.0
     cpu_start, wall_start = time.process_time(), time.perf_counter()
     for k in range(samples):
         started = time.perf_counter()
-        world.command(commands(k * SAMPLE_S))
+        if grasp is None:
+            world.command(commands(k * SAMPLE_S))
+        elif (k % period) in schedule:
+            world.command(schedule[k % period])
         world.step(STEPS_PER_SAMPLE)
         world.positions()
-        world.objects()
+        poses = world.objects()
+        lift = max(lift, *(o.position[2] - z for o, z in zip(poses, start_z, strict=True)))
         wall_ms.append((time.perf_counter() - started) * 1000.0)
+        contacts += world.data.ncon
+        touching += _robot_touches_object(world, objects)
     wall = time.perf_counter() - wall_start
     cpu = time.process_time() - cpu_start
     simulated = samples * SAMPLE_S
     rtf, cpu_rtf = simulated / wall, simulated / cpu
+    cores = os.cpu_count() or 1
     return {
-        "bench": BENCH,
+        "bench": BENCH if grasp is None else GRASP_BENCH,
         "solver": SOLVER,
         "n": samples,
         "success_rate": 0.0 if world.diverged else 1.0,
@@ -76,6 +132,10 @@ def benchmark(seconds: float) -> dict[str, Any]:
         "real_time_factor": rtf,
         "cpu_real_time_factor": cpu_rtf,
         "cpu_left_percent": 100.0 * (1.0 - 1.0 / cpu_rtf),
+        "machine_cpu_left_percent": 100.0 * cores - 100.0 / cpu_rtf,
+        "contacts_mean": contacts / samples,
+        "robot_contact_share": touching / samples,
+        "lifted_m": lift,
         "joints": len(ARM_JOINTS) + len(HAND_JOINTS),
         "objects": len(scene.objects),
         "fallen": [o.name for o in world.objects() if not o.on_table],
@@ -83,11 +143,31 @@ def benchmark(seconds: float) -> dict[str, Any]:
     }
 
 
+def _line(record: dict[str, Any]) -> str:
+    t = record["time_ms"]
+    return (
+        f"{record['bench']}: {record['n']} samples ({record['simulated_s']:g} s simulated, "
+        f"{record['joints']} joints, {record['objects']} objects, "
+        f"{record['contacts_mean']:.1f} contacts, robot on an object "
+        f"{100 * record['robot_contact_share']:.0f} % of samples, lifted "
+        f"{100 * record['lifted_m']:.1f} cm): "
+        f"real time x{record['real_time_factor']:.1f} (CPU x{record['cpu_real_time_factor']:.1f}, "
+        f"{record['cpu_left_percent']:.0f} % of a core left at real time, "
+        f"{record['machine_cpu_left_percent']:.0f} % of the machine's); "
+        f"per 10 ms sample p50 {t['p50']:.2f} / p99 {t['p99']:.2f} ms; {record['goal']}"
+    )
+
+
 def main(quick: bool = False, json_out: Path | None = None) -> int:
-    """The ``mtrc bench physics`` verb: run, print one line, write the JSON; exit code 0."""
+    """The ``mtrc bench physics`` verb: run, print one line per session, write the JSON; exit
+    code 0."""
     load_before = os.getloadavg()
     started = time.perf_counter()
-    record = benchmark(QUICK_S if quick else FULL_S)
+    seconds = QUICK_S if quick else FULL_S
+    records = [benchmark(seconds)]
+    if GRASP_LOG.exists():
+        grasp = grasp_commands()
+        records.append(benchmark((grasp[-1][0] + 1) * SAMPLE_S, "grasp", grasp))
     machine = report.machine(
         {
             "quick": quick,
@@ -96,15 +176,14 @@ def main(quick: bool = False, json_out: Path | None = None) -> int:
             "duration_s": round(time.perf_counter() - started, 1),
         }
     )
-    t = record["time_ms"]
+    for record in records:
+        print(_line(record))
+    if not GRASP_LOG.exists():
+        print(f"{GRASP_BENCH}: not run ({GRASP_LOG.name} is not here: no repository checkout)")
     print(
-        f"{BENCH}: {record['n']} samples ({record['simulated_s']:g} s simulated, "
-        f"{record['joints']} joints, {record['objects']} objects): "
-        f"real time x{record['real_time_factor']:.1f} (CPU x{record['cpu_real_time_factor']:.1f}, "
-        f"{record['cpu_left_percent']:.0f} % of a core left at real time); "
-        f"per 10 ms sample p50 {t['p50']:.2f} / p99 {t['p99']:.2f} ms; {record['goal']}"
+        f"{machine['cpu']}, {machine['cores']} cores, load {machine['load_average_before']} "
+        f"before, {machine['load_average_after']} after"
     )
-    print(f"{machine['cpu']}, {machine['cores']} cores, load {machine['load_average_before']}")
     if json_out is not None:
-        report.write_json(json_out, machine, [record])
+        report.write_json(json_out, machine, records)
     return 0
