@@ -447,7 +447,7 @@ def _bottle_grasp() -> Session:
     leaves the arm in another redundant posture, lifts it the same. The power-grasp synergy
     the issue asks for does not exist among g1..g8 (synergies/README.md: precision and
     intermediate grasps only); g1 closed fully wraps the 5 cm bottle best (g2 lifts it too,
-    6.1..6.9 cm over the same grid)."""
+    6.1..6.9 cm over the same grid, measured before the objects slept)."""
     s = Session(ANDROID, config="grasp_bottle.toml")
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
     steps = [[0.01, 0.0, 0.0]] * 10 + [[0.0, 0.01, 0.0]] * 27 + [[0.0, 0.0, -0.01]] * 7
@@ -482,7 +482,12 @@ def fingertips_cube() -> Session:
     1.10 m; thumb, first and middle finger touch down 4 cm around the cube's place on the
     screen (the hand comes over it, above it); the plane comes down 10 cm around the cube; the
     fingers pinch 2 cm each towards it (their goals 5 mm inside it, so the fingertips press);
-    10 cm of plane up lift it, then 3 s of holding; the fingers lift last (the hand holds)."""
+    10 cm of plane up lift it, then 3 s of holding; the fingers lift last (the hand holds).
+
+    Chosen with ``probe_grasp.py``: with the cube moved by any of -5, 0, +5 mm in x and in y it
+    is lifted 7.5..8.3 cm and held, so the fingers' places are the centre of a region wider
+    than that; the open places are as wide as the IK still answers (4.8 cm did not), the
+    plane comes down only once the hand is over the cube (15 s: the legs from home)."""
     s = Session(IPAD, config="fingertips_cube.toml")
     s.wait(20).send("mode", mode="fingertips").wait(30).interlock(True).wait(50)
     for offset in [[-0.01, 0.0, 0.0]] * 12 + [[0.0, 0.0, 0.01]] * 3:
