@@ -45,6 +45,8 @@ per goal of each kind (``mtrc bench ik-cost`` prints this table)."""
 REQUEST_US: Final = 441.8
 """The fixed cost of one request [us]: compiling it and the answer's errors."""
 COLLISION_CHECK_US: Final = 256.0
+CLOSED_FORM_US: Final = 600.0
+"""The cost of the arm's closed form (``arm_start``: every branch on its arm-angle grids) [us]."""
 """The cost of one collision check of every arm, hand and table shape pair [us]."""
 SAFETY: Final = 1.2
 """Every cost above is charged this many times over: the table is fitted to the 75th percentile
@@ -76,3 +78,8 @@ def evaluation_budget(timeout: float, attempts: int, cost_us: float) -> int:
 def collision_check_evaluations(cost_us: float) -> int:
     """A collision check's cost in evaluations of ``cost_us`` each (at least one)."""
     return max(1, math.ceil(SAFETY * COLLISION_CHECK_US / cost_us - 1e-9))
+
+
+def closed_form_evaluations(cost_us: float) -> int:
+    """The arm's closed form's cost in evaluations of ``cost_us`` each (at least one)."""
+    return max(1, math.ceil(SAFETY * CLOSED_FORM_US / cost_us - 1e-9))

@@ -196,6 +196,16 @@ class PoseGoal(FrameGoal):
         self._orientation = OrientationGoal(link, orientation, weight, orientation_tolerance)
 
     @property
+    def position(self) -> Array:
+        """The target position (3,) [m]."""
+        return self._position.target
+
+    @property
+    def rotation(self) -> Array:
+        """The target rotation (3, 3) (world)."""
+        return self._orientation.target_rotation
+
+    @property
     def block_weights(self) -> tuple[float, ...]:
         """``(weight, weight * ORIENTATION_SCALE)``."""
         return (self.weight, self.weight * ORIENTATION_SCALE)

@@ -151,6 +151,8 @@ class Problem:
         budget: int,
         guard_s: float | None,
         collision_evaluations: int = 1,
+        closed_form_evaluations: int = 1,
+        evaluation_us: float = 0.0,
     ) -> None:
         """Args:
         model, data: the robot and a pinocchio data of it for this problem's use.
@@ -160,6 +162,9 @@ class Problem:
         secondary: the secondary goals, on ``x``.
         budget: the number of evaluations allowed.
         collision_evaluations: what a collision check costs, in evaluations.
+        closed_form_evaluations: what the arm's closed form costs, in evaluations
+            (``arm_start``).
+        evaluation_us: what one evaluation costs [us] (``cost.evaluation_us``).
         guard_s: the wall-clock guard [s]: past it, evaluations stop and ``guard_fired`` is set;
             None: no guard, the budget alone ends the search (offline callers: the answer then
             never depends on how busy the machine is).
@@ -173,6 +178,8 @@ class Problem:
         self.secondary = list(secondary)
         self.budget = int(budget)
         self.collision_evaluations = int(collision_evaluations)
+        self.closed_form_evaluations = int(closed_form_evaluations)
+        self.evaluation_us = float(evaluation_us)
         self.evaluations = 0
         self.guard_fired = False
         self.collided = False
@@ -186,6 +193,8 @@ class Problem:
         self._base0: Array | None = None
         if variables.linear:
             self._base0 = q_base * variables.still
+        self.goal_frames = list(zip(goals, frame_ids, strict=True))
+        """Each primary goal with the model frame it acts on, in the request's order."""
         groups: dict[int, list[FrameGoal]] = {}
         for goal, f in zip(goals, frame_ids, strict=True):
             groups.setdefault(f, []).append(goal)
@@ -334,6 +343,26 @@ class Problem:
             w = self._row_weights
             return self.variables.reduce(J * w[:, None]), point.r * w
         return self.variables.reduce(J), point.r
+
+    def guard_left(self) -> float | None:
+        """The wall time left before the guard fires [s] (None: no guard)."""
+        if math.isinf(self._deadline):
+            return None
+        return max(0.0, self._deadline - time.perf_counter())
+
+    @property
+    def pulls(self) -> bool:
+        """Whether a secondary goal other than minimal displacement shapes the answer."""
+        return self._pulls
+
+    def secondary_costs(self, xs: Array) -> Array:
+        """The weighted secondary cost ``1/2 sum_s w_s^2 |r_s|^2`` of each row of ``xs``
+        (k, n) [rad] (0 without secondary goals)."""
+        total = np.zeros(xs.shape[0])
+        for w2, goal in zip(self._secondary_w2, self.secondary, strict=True):
+            r = goal.residual(xs)
+            total += 0.5 * w2 * (r * r).sum(axis=1)
+        return total
 
     def secondary_step(self, x: Array) -> Array | None:
         """The Newton step (n,) [rad] of the weighted secondary cost at ``x``, or None.

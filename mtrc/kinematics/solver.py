@@ -58,7 +58,8 @@ import numpy as np
 import pinocchio as pin
 
 from mtrc.errors import UnknownJointError
-from mtrc.kinematics import cost, dls
+from mtrc.kinematics import cost, dls, separate
+from mtrc.kinematics.arm_start import WRIST_JOINTS, ArmStarts
 from mtrc.kinematics.goals import (
     Array,
     AvoidJointLimitsGoal,
@@ -81,7 +82,7 @@ from mtrc.kinematics.problem import (
     Variables,
 )
 from mtrc.kinematics.request import IKErrorCode, IKRequest, IKResponse
-from mtrc.names import ALL_JOINTS, COUPLED_J1
+from mtrc.names import ALL_JOINTS, ARM_JOINTS, COUPLED_J1
 
 JointLimits: TypeAlias = Mapping[str, tuple[float, float]]
 """Narrower limits for some joints, for one answer: {name: (lower, upper)} [rad]."""
@@ -141,6 +142,8 @@ class IKSolver:
         self._lower = np.asarray(model.lower, dtype=np.float64)
         self._upper = np.asarray(model.upper, dtype=np.float64)
         self._max_velocity = np.asarray(model.max_velocity, dtype=np.float64)
+        self._arm_starts = ArmStarts(model)
+        self._arm_and_wrist = {model.index(name) for name in (*ARM_JOINTS, *WRIST_JOINTS)}
 
     def solve(
         self, request: IKRequest, retry: int = 0, limits: JointLimits | None = None
@@ -165,7 +168,7 @@ class IKSolver:
             noise = generator().standard_normal(problem.n) * problem.variables.span
             start = problem.clip(start + noise * (RETRY_SPREAD * retry))
         accept = _CollisionFilter(self.model, problem) if request.avoid_collisions else _accept_all
-        found = _search(problem, start, accept, generator)
+        found = _search(problem, start, accept, generator, self._arm_starts, self._group_problem)
         answer = found if found is not None or not request.approximate else problem.best
         if found is None and answer is not None and request.avoid_collisions:
             problem.charge_collision_check()
@@ -241,6 +244,8 @@ class IKSolver:
             budget,
             GUARD_FACTOR * seconds + GUARD_OFFSET_S if self.wall_clock_guard else None,
             cost.collision_check_evaluations(each_us),
+            cost.closed_form_evaluations(each_us),
+            each_us,
         )
 
     def _frame(self, link: str) -> int:
@@ -326,6 +331,55 @@ class IKSolver:
             still=(selection.sum(axis=1) == 0.0).astype(np.float64),
         )
 
+    def _group_problem(
+        self, goals: list[int], whole: Problem, budget: int, q_base: Array
+    ) -> Problem | None:
+        """The problem of one group of ``whole``'s goals (``separate``): the variables between
+        the placed palm and their frames, every other joint at ``q_base``; None if ``budget``
+        (in ``whole``'s evaluations) buys none of its own."""
+        members = [whole.goal_frames[k] for k in goals]
+        frames = [f for _, f in members]
+        pm = self.model.pin_model
+        chain: set[int] = set()
+        for f in frames:
+            chain |= {pm.idx_qs[j] for j in pm.supports[pm.frames[f].parentJoint][1:]}
+        position = {int(i): k for k, i in enumerate(whole.variables.index)}
+        mine = [i for i in sorted(chain) if i in position and i not in self._arm_and_wrist]
+        if not mine:
+            return None
+        names = tuple(ALL_JOINTS[i] for i in mine)
+        variables = self._variables_for(names, ())
+        variables = self._narrowed(
+            variables,
+            {
+                ALL_JOINTS[i]: (
+                    whole.variables.lower[position[i]],
+                    whole.variables.upper[position[i]],
+                )
+                for i in mine
+            },
+        )
+        each = cost.evaluation_us(
+            variables.n, walked_joints(self.model, frames), [g.kind for g, _ in members]
+        )
+        own = math.floor(budget * whole.evaluation_us / each + 1e-9)
+        if own < 1:
+            return None
+        return Problem(
+            self.model,
+            self._data,
+            variables,
+            q_base,
+            [g for g, _ in members],
+            frames,
+            [],
+            own,
+            whole.guard_left(),
+            cost.collision_check_evaluations(each),
+            cost.closed_form_evaluations(each),
+            each,
+        )
+
     # -- collisions and errors ---------------------------------------------------------------
 
     def _errors_at_base(self, problem: Problem) -> tuple[float, float]:
@@ -389,6 +443,8 @@ def _search(
     start: Array,
     accept: Callable[[Point], bool],
     generator: Callable[[], np.random.Generator],
+    arm_starts: ArmStarts,
+    make_group: separate.Make,
 ) -> Point | None:
     """Run the phases from ``start``; return the accepted answer, or None (budget spent)."""
     try:
@@ -400,12 +456,81 @@ def _search(
         elif problem.n == 0:
             return None  # nothing may move: the start is the only candidate
         else:
-            descent = dls.run(problem, dls.start(problem, point))
-            if descent.converged and accept(descent.point):
-                return descent.point
-            elite = descent.point
+            point, placed = _closed_form(problem, point, accept, arm_starts)
+            if point.within:
+                if not math.isinf(point.cost):
+                    return point  # an exact answer, accepted
+                elite = point  # every exact answer was vetoed
+            else:
+                if placed is not None:
+                    point = _separated(
+                        problem, point, placed, accept, generator, arm_starts, make_group
+                    )
+                    if point.within and not math.isinf(point.cost):
+                        return point
+                descent = dls.run(problem, dls.start(problem, point))
+                if descent.converged and accept(descent.point):
+                    return descent.point
+                elite = descent.point
         if problem.n == 0:
             return None  # the start was vetoed and nothing may move
         return Population(problem, generator(), elite, accept).run()
     except BudgetSpentError:
         return None
+
+
+def _closed_form(
+    problem: Problem, point: Point, accept: Callable[[Point], bool], arm_starts: ArmStarts
+) -> tuple[Point, int | None]:
+    """The arm's closed form from ``point`` (``arm_start``).
+
+    Returns an accepted answer within tolerance; else, if every exact candidate was vetoed,
+    the first of them (within tolerance, its cost infinite); else the start to search on
+    from: the candidate if it is better than ``point``, else ``point``. Second: the frame the
+    closed form placed, when the candidate is that start (the rest of the goals to solve).
+    """
+    made = arm_starts.candidates(problem, point.x)
+    if made is None:
+        return point, None
+    rows, frame = made
+    vetoed: Point | None = None
+    best = point
+    for x in rows:
+        trial = problem.evaluate(x)
+        if trial.within:
+            if accept(trial):
+                return trial, None
+            vetoed = vetoed or trial
+        elif trial.cost < best.cost:
+            best = trial
+    if vetoed is not None and best is point:
+        return vetoed, None
+    return best, (frame if best is not point else None)
+
+
+def _separated(
+    problem: Problem,
+    point: Point,
+    carrier: int,
+    accept: Callable[[Point], bool],
+    generator: Callable[[], np.random.Generator],
+    arm_starts: ArmStarts,
+    make_group: separate.Make,
+) -> Point:
+    """The goals left once ``carrier`` is placed, solved group by group (``separate``): an
+    accepted answer within tolerance, else the better of ``point`` and the groups' point."""
+    split = separate.groups(problem.model, problem, carrier)
+    if split is None:
+        return point
+
+    def search(sub: Problem, x: Array) -> Point | None:
+        return _search(sub, x, _accept_all, generator, arm_starts, make_group)
+
+    joined = separate.solve_groups(problem, point, split, make_group, search)
+    if joined is None:
+        return point
+    if joined.within:
+        if accept(joined):
+            return joined
+        return point
+    return joined if joined.cost < point.cost else point
