@@ -43,7 +43,6 @@ numbers: the same pose and seed give the same bits.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
 
@@ -133,9 +132,9 @@ class ArmClosedForm:
     def __init__(self, geometry: ArmGeometry) -> None:
         self.geometry = geometry
         spacing = 2.0 * math.pi / COARSE
-        self._coarse = np.linspace(-math.pi, math.pi, COARSE, endpoint=False)
-        self._fine = (np.arange(FINE) / FINE - 0.5) * (2.0 * spacing)
-        self._dense = np.linspace(-math.pi, math.pi, DENSE, endpoint=False)
+        self._coarse = _trig(np.linspace(-math.pi, math.pi, COARSE, endpoint=False))
+        self._fine = _trig((np.arange(FINE) / FINE - 0.5) * (2.0 * spacing))
+        self._dense = _trig(np.linspace(-math.pi, math.pi, DENSE, endpoint=False))
 
     @classmethod
     def from_model(cls, model: RobotModel) -> ArmClosedForm:
@@ -175,14 +174,10 @@ class ArmClosedForm:
         elbow = math.acos(min(1.0, max(-1.0, cosine)))
         seed = np.asarray(seed, dtype=np.float64)
         arm = _Arm(g, v / length, elbow, r07, seed)
-        q = arm.configurations(
-            lambda angle, own: (
-                np.concatenate((self._coarse, angle + self._fine)) if own else self._coarse
-            )
-        )
+        q = arm.configurations(self._coarse, self._fine)
         inside = _inside(q, lower, upper)
         if not inside.any():
-            q = arm.configurations(lambda angle, own: self._dense)
+            q = arm.configurations(self._dense, None)
             inside = _inside(q, lower, upper)
         if not inside.any():
             excess = np.maximum(q - upper, 0.0) + np.maximum(lower - q, 0.0)
@@ -201,6 +196,11 @@ def _inside(q: Array, lower: Array, upper: Array) -> npt.NDArray[np.bool_]:
     return inside
 
 
+def _trig(psi: Array) -> Array:
+    """``[sin psi, cos psi, 1]`` per arm angle (n, 3)."""
+    return np.stack((np.sin(psi), np.cos(psi), np.ones(psi.size)), axis=1)
+
+
 class _Arm:
     """One flange pose: configurations as functions of the arm angle, both elbow signs."""
 
@@ -208,27 +208,41 @@ class _Arm:
         k = _skew(axis)
         k2 = k @ k
         self.seed = seed
+        seed_shoulder = _rz(seed[0]) @ _ry(seed[1]) @ _rz(seed[2])
         self.parts = []
+        own = seed[3] >= 0.0
         for q3 in (elbow, -elbow) if elbow > 0.0 else (0.0,):
             r0 = _reference_shoulder(g, axis, q3)
             coefficients = _coefficients(r0, k, k2, _ry(-q3), r07)
-            self.parts.append((q3, _seed_angle(r0, k, k2, seed), coefficients))
+            angle = _seed_angle(r0, k, k2, seed_shoulder)
+            about_seed = _turned(coefficients, angle)
+            self.parts.append((q3, coefficients, about_seed, (q3 >= 0.0) == own or q3 == 0.0))
 
-    def configurations(self, angles: Callable[[float, bool], Array]) -> Array:
-        """(4 n, 7) configurations [rad] on the arm angles ``angles(seed's angle, own)`` (n,)
-        of each elbow sign (``own``: the seed's sign of the elbow)."""
+    def configurations(self, grid: Array, fine: Array | None) -> Array:
+        """(4 n, 7) configurations [rad] on the arm angles of ``grid`` (``_trig`` rows) and,
+        on the seed's sign of the elbow, the offsets ``fine`` from the seed's arm angle."""
         entries, elbows = [], []
-        own_sign = self.seed[3] >= 0.0
-        for q3, seed_angle, coefficients in self.parts:
-            psi = angles(seed_angle, (q3 >= 0.0) == own_sign or len(self.parts) == 1)
-            trig = np.stack((np.sin(psi), np.cos(psi), np.ones(psi.size)), axis=1)
-            entries.append(trig @ coefficients)
-            elbows.append(np.full(psi.size, q3))
+        for q3, coefficients, about_seed, own in self.parts:
+            block = grid @ coefficients
+            if fine is not None and own:
+                block = np.concatenate((block, fine @ about_seed))
+            entries.append(block)
+            elbows.append(np.full(block.shape[0], q3))
         return _configurations(np.concatenate(entries), np.concatenate(elbows), self.seed)
 
 
-_ENTRIES: Final = ((0, 2), (1, 2), (2, 2), (2, 0), (2, 1), (1, 0), (0, 0))
-"""The entries of a rotation that its ZYZ angles are read from (``_zyz``)."""
+def _turned(coefficients: Array, angle: float) -> Array:
+    """``coefficients`` for arm angles measured from ``angle``: ``sin(angle + f) A + cos(angle
+    + f) B = sin f (cos angle A - sin angle B) + cos f (sin angle A + cos angle B)``."""
+    c, s = math.cos(angle), math.sin(angle)
+    a, b = coefficients[0], coefficients[1]
+    return np.stack((c * a - s * b, s * a + c * b, coefficients[2]))
+
+
+_ROWS: Final = np.array([0, 1, 2, 2, 2, 1, 0])
+_COLUMNS: Final = np.array([2, 2, 2, 0, 1, 0, 0])
+"""The entries of a rotation that its ZYZ angles are read from (``_zyz``): r02, r12, r22,
+r20, r21, r10, r00."""
 
 
 def _reference_shoulder(g: ArmGeometry, axis: Array, q3: float) -> Array:
@@ -240,24 +254,24 @@ def _reference_shoulder(g: ArmGeometry, axis: Array, q3: float) -> Array:
     return _rz(a) @ _ry(math.atan2(horizontal, axis[2]) - phi)
 
 
-def _seed_angle(r0: Array, k: Array, k2: Array, seed: Array) -> float:
-    """The arm angle whose shoulder rotation ``Rot(psi) r0`` is nearest (Frobenius) the seed's:
-    it maximises ``trace(M Rot(psi)) = const + b sin psi + c (1 - cos psi)``, ``M = r0 R^T``."""
-    m = r0 @ (_rz(seed[0]) @ _ry(seed[1]) @ _rz(seed[2])).T
-    return math.atan2(float(np.trace(m @ k)), -float(np.trace(m @ k2)))
+def _seed_angle(r0: Array, k: Array, k2: Array, seed_shoulder: Array) -> float:
+    """The arm angle whose shoulder rotation ``Rot(psi) r0`` is nearest (Frobenius) the seed's
+    ``seed_shoulder``: it maximises ``trace(M Rot(psi)) = const + b sin psi + c (1 - cos
+    psi)``, ``M = r0 R_seed^T``, ``b = trace(M K)``, ``c = trace(M K^2)``."""
+    m = r0 @ seed_shoulder.T
+    return math.atan2(float((m * k.T).sum()), -float((m * k2.T).sum()))
 
 
 def _coefficients(r0: Array, k: Array, k2: Array, turn: Array, r07: Array) -> Array:
-    """(3, 14): the shoulder's and wrist's ``_ENTRIES`` as ``[sin psi, cos psi, 1] @ this``.
+    """(3, 14): the shoulder's and wrist's entries (``_ROWS``, ``_COLUMNS``) as
+    ``[sin psi, cos psi, 1] @ this``.
 
     ``R_03(psi) = sin psi A + cos psi B + C`` with ``A = K r0``, ``B = -K^2 r0``, ``C = (I +
     K^2) r0`` (Rodrigues), and the wrist's ``R_47 = turn^T R_03^T R_07`` is linear in it."""
-    a, b, c = k @ r0, -k2 @ r0, r0 + k2 @ r0
-    rows = []
-    for part in (a, b, c):
-        wrist = turn.T @ part.T @ r07
-        rows.append([part[i, j] for i, j in _ENTRIES] + [wrist[i, j] for i, j in _ENTRIES])
-    return np.array(rows)
+    k2r0 = k2 @ r0
+    parts = np.stack((k @ r0, -k2r0, r0 + k2r0))
+    wrist = turn.T @ np.swapaxes(parts, 1, 2) @ r07
+    return np.concatenate((parts[:, _ROWS, _COLUMNS], wrist[:, _ROWS, _COLUMNS]), axis=1)
 
 
 def _configurations(entries: Array, elbow: Array, seed: Array) -> Array:
@@ -274,9 +288,10 @@ def _configurations(entries: Array, elbow: Array, seed: Array) -> Array:
 
 
 def _zyz(e: Array, first_seed: float) -> Array:
-    """ZYZ angles (n, 2, 3) of rotations given by their ``_ENTRIES`` (n, 7), both branches
-    (middle angle >= 0, then < 0); where the middle angle's sine is below ``SINGULAR_SINE``,
-    the first angle is ``first_seed`` and the third takes the rest."""
+    """ZYZ angles (n, 2, 3) of rotations given by their entries (n, 7) (``_ROWS``,
+    ``_COLUMNS``), both branches (middle angle >= 0, then < 0); where the middle angle's
+    sine is below ``SINGULAR_SINE``, the first angle is ``first_seed`` and the third takes
+    the rest."""
     r02, r12, r22, r20, r21, r10, r00 = e.T
     sine = np.hypot(r02, r12)
     out = np.empty((e.shape[0], 2, 3))

@@ -9,7 +9,8 @@ request's narrowed ones too), nearest the start first.
 
 - If that pose goal is the only goal and the arm joints the only variables, each candidate is
   an exact answer: ``ArmStarts.candidates`` gives them (at most ``TRIES`` distinct ones, so
-  that a colliding one can be passed over).
+  that a colliding one can be passed over; retry ``r`` of a request skips the first ``r``,
+  so that it gets another answer).
 - Otherwise (mixed goals: palm pose + fingertips; or more variables), the nearest candidate
   replaces the start's arm joints: the palm is then already in place and the local search
   has only the rest to do (the fingers are short chains of their own once the palm is fixed).
@@ -79,10 +80,11 @@ class ArmStarts:
             if problem.budget - problem.evaluations < problem.closed_form_evaluations:
                 break
             problem.charge(problem.closed_form_evaluations)
-            pm, pd = self._pm, self._data
-            pin.framesForwardKinematics(pm, pd, problem.to_q(carriage))
-            carried = pd.oMf[self._flange].actInv(pd.oMf[frame])
-            target = pin.SE3(pose_goal.rotation, pose_goal.position) * carried.inverse()
+            target = pin.SE3(pose_goal.rotation, pose_goal.position)
+            if frame != self._flange:
+                pm, pd = self._pm, self._data
+                pin.framesForwardKinematics(pm, pd, problem.to_q(carriage))
+                target = target * pd.oMf[frame].actInv(pd.oMf[self._flange])
             rows, exact = self.closed_form.solve(
                 target.translation, target.rotation, x[where], lower[where], upper[where]
             )
@@ -97,9 +99,12 @@ class ArmStarts:
         if exact and problem.pulls:  # the secondary goals choose the arm angle
             xs = xs[np.argsort(problem.secondary_costs(xs), kind="stable")]
         only = exact and problem.n == len(ARM_JOINTS) and len(problem.goals) == 1
+        skip = problem.retry if exact else 0  # a retry asks for another answer: a later one
+        distinct = _distinct(xs, (TRIES if only else 1) + skip)
+        chosen = distinct[min(skip, len(distinct) - 1) :]
         if only:
-            return _distinct(xs, TRIES), None
-        return [xs[0]], (frame if exact else None)
+            return chosen, None
+        return chosen[:1], (frame if exact else None)
 
     def _carriages(self, problem: Problem, x: Array) -> list[Array]:
         """Start vectors whose wrist (the joints between the flange and the goal's frame,

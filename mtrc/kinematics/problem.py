@@ -180,6 +180,8 @@ class Problem:
         self.collision_evaluations = int(collision_evaluations)
         self.closed_form_evaluations = int(closed_form_evaluations)
         self.evaluation_us = float(evaluation_us)
+        self.retry = 0
+        """The request's retry number (``IKSolver.solve``)."""
         self.evaluations = 0
         self.guard_fired = False
         self.collided = False

@@ -49,6 +49,7 @@ solved.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -113,9 +114,14 @@ def evaluation_budget(
 def walked_joints(model: RobotModel, frame_ids: Sequence[int]) -> int:
     """The joints one evaluation's kinematics pass walks: every joint of the model when one
     all-joint pass serves ``JOINT_PASS_FRAMES`` frames or more, else each frame's chain."""
-    frames = set(frame_ids)
+    frames = frozenset(frame_ids)
     if len(frames) >= JOINT_PASS_FRAMES:
         return model.nq
+    return _chain_joints(model, frames)
+
+
+@functools.lru_cache(maxsize=256)
+def _chain_joints(model: RobotModel, frames: frozenset[int]) -> int:
     pm = model.pin_model
     return sum(len(pm.supports[pm.frames[f].parentJoint]) - 1 for f in frames)
 
@@ -162,6 +168,7 @@ class IKSolver:
         """
         t0 = time.perf_counter()
         problem = self._compile(request, limits)
+        problem.retry = retry
         generator = _generator(request, retry)
         start = problem.q_base[problem.variables.index]
         if retry > 0 and problem.n:
