@@ -44,7 +44,8 @@ Figures:
 - ``goal_to_command_ms`` {p50, p99, max}: from posting a leg's goal to the IK worker (its first
   try; retries count to the same leg) to the AxisManager's arm targets changing with the
   accepted answer. It includes the wait for a job in flight and the wait for the next ``poll``.
-- ``ik_solve_ms``: the solver's own time per answer, as reported by the worker.
+- ``ik_solve_ms``: the solver's own time per answer, as reported by the worker (wall).
+- ``ik_retries`` (arm): jobs posted as retries of a rejected answer during the stream.
 
 Instrumentation: the Runtime's IK mailbox is wrapped (``_TimedMailbox``, the same interface) to
 time posts and answers, and the AxisManager's public ``subscribe`` tells when targets change.
@@ -148,6 +149,8 @@ class _TimedMailbox:
     def __init__(self, inner: IKMailbox) -> None:
         self.inner = inner
         self.posts: list[float] = []
+        self.retries: list[float] = []
+        """When each retry (a job with ``retry`` > 0) was posted [perf_counter s]."""
         self.answered: list[tuple[float, float]] = []
         """(time [perf_counter s], solver time [ms]) of every answer taken in."""
         self.batch: list[IKAnswer] = []
@@ -160,6 +163,8 @@ class _TimedMailbox:
     def post(self, job: IKJob) -> None:
         now = time.perf_counter()
         self.posts.append(now)
+        if job.retry > 0:
+            self.retries.append(now)
         start = now
         if job.retry > 0 and self.batch and self.batch[-1].job.goal_id == job.goal_id:
             start = self._starts.get(self.batch[-1].job, now)
@@ -417,6 +422,7 @@ class _Pipeline:
             posted = [t for t in self.mailbox.posts[posted_before:] if t <= arm.end]
             record["goals_posted"] = len(posted)
             record["ik_answers"] = len(answers)
+            record["ik_retries"] = sum(1 for t in self.mailbox.retries if arm.start <= t <= arm.end)
             progress(_line(record))
             results.append(record)
             self.send({"type": "interlock", "t": self._t_ms(), "engaged": False})
@@ -506,6 +512,8 @@ def figures_table(results: Sequence[report.Result]) -> str:
         "update p99",
         "loop lag p99",
         "IK answers/s",
+        "IK solve p50/p99",
+        "retries",
         "goal->cmd p50",
         "goal->cmd p99",
         "observers min/mean Hz",
@@ -517,6 +525,7 @@ def figures_table(results: Sequence[report.Result]) -> str:
             continue
         hz = r.get("observer_state_hz")
         g2c = r.get("goal_to_command_ms", {})
+        solve = r.get("ik_solve_ms", {})
         met = r.get("goals_met", {})
         rows.append(
             [
@@ -524,6 +533,8 @@ def figures_table(results: Sequence[report.Result]) -> str:
                 _fmt(r.get("update_ms", {}).get("p99")),
                 _fmt(r.get("loop_lag_ms", {}).get("p99")),
                 _fmt(r.get("ik_answers_per_s"), ""),
+                "-" if not solve.get("p50") else f"{_fmt(solve['p50'], '')}/{_fmt(solve['p99'])}",
+                _fmt(r.get("ik_retries"), ""),
                 _fmt(g2c.get("p50")),
                 _fmt(g2c.get("p99")),
                 "-" if hz is None else f"{_fmt(hz['min'], '')}/{_fmt(hz['mean'], '')}",
