@@ -216,3 +216,40 @@ def test_palm_pose_and_fingertips_start_from_the_closed_form(
         answer = _solve(solver, request)
         solved += answer.ok
     assert solved == 6
+
+
+def test_an_unreachable_fingertip_spends_the_budget_and_keeps_the_palm(
+    model: RobotModel, solver: IKSolver
+) -> None:
+    """Palm pose + fingertips where one fingertip's target lies 5 cm off its finger's reach:
+    no success is claimed, the work stays within the budget, the approximate answer keeps the
+    palm near its pose, and the same request gives the same bits."""
+    rng = np.random.default_rng(10)
+    mid = 0.5 * (model.lower + model.upper)
+    half = 0.5 * (model.upper - model.lower)
+    truth = model.couple_j1(mid + 0.6 * half * rng.uniform(-1.0, 1.0, model.nq))
+    p, R = model.frame_pose(truth, PALM_LINK)
+    tips = [model.frame_pose(truth, tip)[0] for tip in FINGERTIP_LINKS]
+    tips[1] = tips[1] + 0.05 * (R @ np.array([0.0, 0.0, 1.0]))  # fftip beyond the finger
+    request = {
+        "seed": model.to_dict(model.q_from_dict(HOME_POSE)),
+        "timeout": 0.02,
+        "approximate": True,
+        "pose_goals": [
+            {
+                "link": PALM_LINK,
+                "position": p.tolist(),
+                "orientation": [float(v) for v in pin.Quaternion(R).coeffs()],
+            }
+        ],
+        "position_goals": [
+            {"link": tip, "position": target.tolist()}
+            for tip, target in zip(FINGERTIP_LINKS, tips, strict=True)
+        ],
+    }
+    answer = _solve(solver, request)
+    assert not answer.ok
+    assert answer.evaluations <= solver.budget(IKRequest.model_validate(request))
+    palm = model.frame_pose(model.q_from_dict(answer.solution), PALM_LINK)[0]
+    assert float(np.linalg.norm(palm - p)) <= 0.05
+    assert _solve(solver, request).solution == answer.solution
