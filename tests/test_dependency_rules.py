@@ -19,6 +19,7 @@ FORBIDDEN = {
     "kinematics": ("mtrc.server",),
     "touch": ("mtrc.server", "mtrc.control", "mtrc.kinematics", "mtrc.robot"),
     "robot": ("mtrc.server",),
+    "study": ("mtrc.server",),
 }
 """For each subpackage, the packages it must never import."""
 
