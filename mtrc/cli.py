@@ -1,4 +1,4 @@
-"""The ``mtrc`` command: serve, replay, bench, ik, synergies, urdf, cert (PROTOCOL.md).
+"""The ``mtrc`` command: serve, replay, bench, ik, synergies, urdf, cert, study (PROTOCOL.md).
 
 Each verb is a small function taking the parsed arguments and returning an exit code. Errors a
 user can cause are ``MtrcError``s and end in one line on stderr with exit code 2.
@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 from mtrc import __version__
 from mtrc.errors import MtrcError
@@ -199,6 +200,33 @@ def _cert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_replay(log: Path) -> Iterator[dict[str, Any]]:
+    """A session log replayed for the study metrics (``mtrc.study.commands.Replayer``), with
+    the settings its header recorded: a dict of settings (``mtrc serve``'s recordings) or the
+    name of a TOML file beside the log (``tests/logs/make_logs.py``); defaults without one."""
+    from pydantic import ValidationError
+
+    from mtrc.config import Settings, load_settings
+    from mtrc.errors import BadMessageError
+    from mtrc.server.replay import read_entries, replay_records
+    from mtrc.touch.log import read_log_header
+
+    config = (read_log_header(log) or {}).get("config")
+    if isinstance(config, str):
+        settings = load_settings(log.parent / config)
+    else:
+        try:
+            settings = Settings.model_validate(config if isinstance(config, dict) else {})
+        except ValidationError as error:
+            why = error.errors()[0]["msg"]
+            raise BadMessageError(f"its header's settings are invalid ({why})") from None
+
+    def failures(runtime: Any) -> dict[str, Any]:
+        return {"ik_failures": runtime.ik_failures}
+
+    return replay_records(read_entries(log), settings, extra=failures)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mtrc`` with all verbs of PROTOCOL.md."""
     parser = argparse.ArgumentParser(
@@ -263,6 +291,10 @@ def build_parser() -> argparse.ArgumentParser:
     cert = verbs.add_parser("cert", help="write a self-signed TLS certificate and key")
     cert.add_argument("dir", nargs="?", type=Path, default=Path("."))
     cert.set_defaults(run=_cert)
+
+    from mtrc.study.commands import add_parser as add_study
+
+    add_study(verbs, replay=_study_replay)
     return parser
 
 

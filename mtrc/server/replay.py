@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -103,10 +103,14 @@ def record(runtime: Runtime, entry: LogEntry) -> dict[str, Any]:
 
 
 def replay_records(
-    entries: list[LogEntry], settings: Settings, model: RobotModel | None = None
+    entries: list[LogEntry],
+    settings: Settings,
+    model: RobotModel | None = None,
+    extra: Callable[[Runtime], dict[str, Any]] | None = None,
 ) -> Iterator[dict[str, Any]]:
     """Run ``entries`` through a fresh Runtime (module docstring); yield one record per
-    message."""
+    message, with the fields of ``extra(runtime)`` added where given (e.g. the study
+    metrics' ``ik_failures``)."""
     messages = [entry for entry in entries if entry.message is not None]
     if not messages:
         return
@@ -129,7 +133,8 @@ def replay_records(
             runtime.poll(now)
             with contextlib.suppress(MtrcError):  # refused as live: nothing changed
                 runtime.handle(entry.message, now)
-            yield record(runtime, entry)
+            item = record(runtime, entry)
+            yield item if extra is None else {**item, **extra(runtime)}
     finally:
         runtime.close()
 

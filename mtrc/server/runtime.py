@@ -340,6 +340,8 @@ class Runtime:
         self._ik_status: dict[str, Any] | None = None
         self._notices = Notices()
         self._ik_streak = oplog.IKStreak()
+        self.ik_failures = 0
+        """IK answers rejected so far (a running count, for the study metrics)."""
         self._rate_hz = float(settings.axes.rate_hz)
         self._t0: float | None = None
         self._ticks = 0
@@ -431,6 +433,7 @@ class Runtime:
                     detail = ik_detail(code, answer.job.owner, self.settings.arm.max_jump_deg)
                     self._ik_status = {**decision.status, "detail": detail}
                     self._ik_streak.note(self._ik_status)
+                    self.ik_failures += not self._ik_status.get("ok", True)
                 if decision.targets is not None and self._accepting():
                     self.axes.set_targets(decision.targets)
                 if decision.job is not None:

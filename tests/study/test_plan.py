@@ -54,8 +54,8 @@ BAD = {
         "tasks[0].success",
     ),
     "an empty zone": (
-        GOOD.replace("[0.7, 0.9]", "[0.9, 0.7]"),
-        "tasks[2].success: zone's z range [0.9, 0.7] is empty",
+        GOOD.replace("[0.95, 1.1]", "[1.1, 0.95]"),
+        "tasks[2].success: zone's z range [1.1, 0.95] is empty",
     ),
     "an unknown synergy": (
         GOOD.replace(
