@@ -6,6 +6,8 @@ Routes (PROTOCOL.md):
 - ``GET /healthz``: ``{"status": "ok"}`` (200) once the Runtime runs, 503 before.
 - ``GET /token-check?token=T``: ``{"valid": true}`` (200) or ``{"valid": false}`` (403).
 - ``WS /ws?token=T``: the session websocket (``session.Hub``).
+- ``GET /study?token=T`` and ``/study/api/...``: the supervisor's page of a user study and its
+  API (``study_routes.py``).
 - ``GET /viewer/`` and ``WS /viewer``: viser's client and its websocket, relayed to viser's own
   loopback port (``viewer.py``), so one port and one certificate cover everything.
 
@@ -328,6 +330,17 @@ def create_app(
         await websocket.accept()
         await _run_session(websocket, hub)
 
+    # the user-study screen: the supervisor's page and its API (docs/study.md)
+    from mtrc.server.study_routes import study_router
+
+    app.include_router(
+        study_router(
+            served,
+            web_dir,
+            token_ok=lambda r: token_ok(_given_token(r.query_params, r.cookies), served.token),
+            forbidden=_forbidden_page,
+        )
+    )
     app.mount("/static", StaticFiles(directory=web_dir), name="static")
     return app
 

@@ -148,7 +148,7 @@ def plot_success(plan: Plan, rows: Sequence[dict[str, Any]]) -> str:
     ax.set_xticks(range(len(plan.tasks)), [t.name for t in plan.tasks])
     ax.set_ylabel("success rate (95 % CI)")
     ax.set_ylim(0, 1.05)
-    ax.legend(loc="lower left", fontsize="small")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=3, fontsize="small")
     ax.grid(axis="y", alpha=0.3)
     try:
         return _svg(fig)
@@ -221,7 +221,7 @@ def plot_tlx(plan: Plan, profiles: dict[str, dict[str, float]]) -> str:
             alpha=0.6,
             label=f"{condition.name} (raw TLX {profile['raw']:.0f})",
         )
-    ax.set_xticks(range(len(TLX_KEYS)), [s.title for s in TLX_SCALES], fontsize="small")
+    ax.set_xticks(range(len(TLX_KEYS)), [s.title.replace(" ", "\n") for s in TLX_SCALES])
     ax.set_ylabel("mean rating (0-100)")
     ax.set_ylim(0, 100)
     ax.legend(fontsize="small")
