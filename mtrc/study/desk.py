@@ -12,6 +12,7 @@ the scene), so this module imports nothing from ``mtrc.server``.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import asdict
 from typing import Any
@@ -22,6 +23,8 @@ from mtrc.study.questionnaire import TLX_SCALES, check_answers
 from mtrc.study.store import Outcome, OutcomeSource, Participant, Study, StudyStore, Trial
 from mtrc.study.success import SuccessJudge
 
+KEPT_LOGS = "study-logs"
+"""The folder of the record directory that keeps the trials' session logs (``_keep``)."""
 APPROACH_WORDS = {
     "synergy_absolute": "Synergy abs.",
     "synergy_relative": "Synergy rel.",
@@ -135,10 +138,29 @@ class StudyDesk:
         log = self._log_file()
         if log is None:
             raise StudyRefusedError("no tablet holds control: open the page on the tablet first")
+        log = self._keep(log)
         started = self.store.start_trial(trial.id, server_ms=self._now() * 1000.0, log_file=log)
         self._judge_trial(started)
         self.sample()
         return started
+
+    def _keep(self, log: str) -> str:
+        """The name under which a trial's session log outlives log retention: a hard link in
+        ``RECORD/study-logs/`` (the same file, still growing while the session runs), which
+        retention never deletes; the log's own name where no link can be made, or where the
+        log is not in the record directory (an absolute path)."""
+        if os.path.isabs(log):
+            return log
+        record_dir = self.store.path.parent
+        source = record_dir / log
+        kept = record_dir / KEPT_LOGS / source.name
+        try:
+            kept.parent.mkdir(exist_ok=True)
+            if not kept.exists():
+                os.link(source, kept)
+        except OSError:
+            return log
+        return f"{KEPT_LOGS}/{source.name}"
 
     def sample(self) -> bool | None:
         """Feed the running trial's judge the current scene; its verdict so far."""

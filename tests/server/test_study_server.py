@@ -24,11 +24,11 @@ PLAN = Path(__file__).parents[1] / "study" / "seed_plan.toml"
 
 
 @contextmanager
-def serving(record: Path) -> Iterator[tuple[int, subprocess.Popen[bytes]]]:
-    """`mtrc serve` (simulated robot) recording into ``record``; yields its port and process."""
+def serving(record: Path, backend: str = "sim") -> Iterator[tuple[int, subprocess.Popen[bytes]]]:
+    """`mtrc serve` recording into ``record``; yields its port and process."""
     port = free_port()
     argv = [sys.executable, "-m", "mtrc.cli", "serve", "--host", "127.0.0.1", "--port", str(port)]
-    argv += ["--token", TOKEN, "--no-viewer", "--record", str(record)]
+    argv += ["--token", TOKEN, "--no-viewer", "--record", str(record), "--backend", backend]
     process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
 
@@ -86,12 +86,14 @@ def test_a_server_killed_mid_trial_loses_nothing(tmp_path: Path) -> None:
     study = store.study("seed-6.3")
     trial = store.trial(running[0]["id"])
     assert trial.status == "running" and trial.started_ms is not None
-    assert trial.log_file is not None and trial.log_file.startswith("session-")
+    assert trial.log_file is not None and trial.log_file.startswith("study-logs/session-")
     lines = (record / trial.log_file).read_text().splitlines()
     kinds = [json.loads(line)["type"] for line in lines]
     assert kinds[:3] == ["log", "hello", "control"] and "mode" in kinds  # the trial's log
     assert [n["text"] for n in store.notes(study.id)] == ["started well"]
     store.close()
+    # the kept log is the session's log itself (a hard link that retention never deletes)
+    assert (record / trial.log_file).samefile(record / Path(trial.log_file).name)
 
     # the next server carries on with the interrupted trial; aborted, it is planned again
     with serving(record) as (port, _):
@@ -137,3 +139,58 @@ def test_bad_study_requests_are_refused_in_a_sentence(tmp_path: Path) -> None:
         assert answer.status_code == 503
         assert "not an mtrc study store (not an SQLite database)" in answer.json()["error"]
     assert (foreign / STORE_NAME).read_bytes() == b"PK\x03\x04 a zip file"
+
+
+PHYSICS_PLAN = """
+[study]
+name = "physics"
+repetitions = 1
+
+[[conditions]]
+name = "absolute"
+approach = "synergy_absolute"
+
+[[tasks]]
+name = "ball-in-place"
+text = "Leave the ball where it is."
+[tasks.success]
+rule = "in_zone"
+object = "ball"
+zone = [[0.25, 0.4], [-1.1, -1.0], [0.95, 1.1]]
+hold_s = 1.0
+
+[[tasks]]
+name = "lift-ball"
+text = "Lift the ball."
+success = { rule = "lifted", object = "ball" }
+"""
+
+
+def test_success_is_judged_live_on_the_physics_backend(tmp_path: Path) -> None:
+    """The default scene's ball rests inside the first task's zone (met after its hold time:
+    success) and is never lifted in the second (failure); both judged by the server from
+    state.scene, and the supervisor may override."""
+    record = tmp_path / "logs"
+    with serving(record, backend="mujoco") as (port, _), page_on(port, TOKEN) as tablet:
+        tablet.take_control()
+        assert api(port, "create", {"plan": PHYSICS_PLAN}).status_code == 200
+        assert api(port, "enroll", {"code": "P01"}).status_code == 200
+        assert api(port, "start").status_code == 200
+        met = wait_for(lambda: api(port, "state").json()["auto"]["met"], timeout=60, period=0.2)
+        assert met, api(port, "state").json()["auto"]
+        state = api(port, "stop").json()
+        assert (state["trials"][0]["outcome"], state["trials"][0]["outcome_source"]) == (
+            "success",
+            "auto",
+        )
+        assert api(port, "start").status_code == 200
+        state = api(port, "stop").json()
+        assert (state["trials"][1]["outcome"], state["trials"][1]["outcome_source"]) == (
+            "failure",
+            "auto",
+        )
+        state = api(port, "mark", {"trial": state["trials"][1]["id"], "outcome": "success"}).json()
+        assert (state["trials"][1]["outcome"], state["trials"][1]["outcome_source"]) == (
+            "success",
+            "supervisor",
+        )
