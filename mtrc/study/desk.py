@@ -182,6 +182,7 @@ class StudyDesk:
         if trial is None:
             raise StudyRefusedError("no trial is running")
         self.sample()
+        self._note_reconnection(trial)
         auto = self._verdict(trial)
         source: OutcomeSource = "supervisor" if outcome is not None else "auto"
         ended = self.store.stop_trial(
@@ -192,6 +193,22 @@ class StudyDesk:
         )
         self._judge = None
         return ended
+
+    def _note_reconnection(self, trial: Trial) -> None:
+        """A note on ``trial`` when the tablet's session changed while it ran (a reload or a
+        reconnection opens a new session log): its metrics cover the first log only."""
+        now = self._log_file()
+        started = None if trial.log_file is None else os.path.basename(trial.log_file)
+        if now is None or started is None or os.path.basename(now) == started:
+            return
+        participant = self._need_participant()
+        self.store.note(
+            participant.study_id,
+            f"the tablet's session changed during trial {trial.id}: its log continues in {now}; "
+            "the trial's metrics cover its first log only",
+            participant_id=participant.id,
+            trial_id=trial.id,
+        )
 
     def abort(self) -> Trial:
         trial = self.running()

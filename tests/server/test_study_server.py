@@ -194,3 +194,22 @@ def test_success_is_judged_live_on_the_physics_backend(tmp_path: Path) -> None:
             "success",
             "supervisor",
         )
+
+
+def test_a_tablet_that_reconnects_mid_trial_leaves_a_note(tmp_path: Path) -> None:
+    record = tmp_path / "logs"
+    with serving(record) as (port, _):
+        assert api(port, "create", {"plan": PLAN.read_text()}).status_code == 200
+        assert api(port, "enroll", {"code": "P01"}).status_code == 200
+        with page_on(port, TOKEN) as first:
+            first.take_control()
+            assert api(port, "start").status_code == 200
+        with page_on(port, TOKEN) as second:  # a reload: a new session, a new log
+            second.take_control()
+            assert api(port, "stop", {"outcome": "success"}).status_code == 200
+    with StudyStore.in_directory(record) as store:
+        study = store.study("seed-6.3")
+        (note,) = store.notes(study.id)
+        assert note["participant"] == "P01" and note["trial"] == 1
+        assert note["text"].startswith("the tablet's session changed during trial 1")
+        assert store.trial(1).outcome == "success"
