@@ -390,4 +390,8 @@ window.mtrc = {
   get connection() { return conn.state; },
   get wakeLock() { return wakeState; },
   get interlock() { return interlock.state; },
+  // for web/task.js (user studies): a trial's screen and settings, as the operator's own
+  // tab press and messages would set them (so the session's log records them)
+  showScreen(next) { setMode(next); },
+  send(message) { return send(message); },
 };

@@ -1,7 +1,8 @@
 // The operator's side of a user study (docs/study.md "Server"): while a study has a current
 // participant, the tablet shows the current task in words with its timer (a banner that lets
 // every touch through), and after a condition the questionnaire that is due: raw NASA-TLX
-// (six scales, 0..100 in steps of 5, one tap each) and the plan's questions.
+// (six scales, 0..100 in steps of 5, one tap each) and the plan's questions. A trial that
+// starts switches the tablet to its condition's screen and settings.
 
 import { onPress } from "./press.js";
 
@@ -114,6 +115,23 @@ function showQuestionnaire(due) {
   document.body.append(sheet);
 }
 
+// A trial that starts puts the tablet on its condition's screen with its synergy and speed
+// scale, through the page itself (window.mtrc), so the session's log records them as the
+// operator's own tab press and messages.
+let appliedTrial = null;
+
+function applyCondition(task) {
+  const page = window.mtrc;
+  if (!task || !task.running || appliedTrial === task.trial || !page || page.role !== "controller") {
+    return;
+  }
+  appliedTrial = task.trial;
+  if (page.mode !== task.mode) page.showScreen(task.mode);
+  const settings = task.settings || {};
+  if (settings.synergy) page.send({ type: "synergy", name: settings.synergy });
+  if (settings.speed_scale) page.send({ type: "speed_scale", value: settings.speed_scale });
+}
+
 async function poll() {
   try {
     const response = await fetch(`study/api/tablet?token=${encodeURIComponent(token)}`,
@@ -123,6 +141,7 @@ async function poll() {
       viewAt = performance.now();
       showQuestionnaire(view.questionnaire || null);
       showBanner(view.questionnaire ? null : view.task || null);
+      applyCondition(view.questionnaire ? null : view.task || null);
     }
   } catch { /* the page's own status line reports a lost server */ }
   setTimeout(poll, POLL_MS);

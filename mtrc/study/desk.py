@@ -292,6 +292,8 @@ class StudyDesk:
                 "text": task.text,
                 "condition": trial.condition,
                 "screen": APPROACH_WORDS.get(trial.approach, trial.approach),
+                "mode": trial.approach,
+                "settings": self.store.settings_of(self.study.id, trial.condition),
                 "repetition": trial.repetition,
                 "repetitions": plan.study.repetitions,
                 "running": trial.status == "running",

@@ -4,6 +4,7 @@ questionnaire after each condition; everything lands in the study store."""
 
 from __future__ import annotations
 
+import json
 import tempfile
 import threading
 import time
@@ -31,6 +32,7 @@ approach = "synergy_absolute"
 [[conditions]]
 name = "relative"
 approach = "synergy_relative"
+settings = { synergy = "g2", speed_scale = 0.5 }
 
 [[tasks]]
 name = "pinch"
@@ -121,15 +123,17 @@ def test_a_study_run_from_the_supervisors_page_and_the_tablet(
         _text(tablet, "study-task", "Pinch the ball between thumb and first finger.")
         _text(tablet, "study-task", "Next task.")
 
-        # trial 1 on the absolute screen: the supervisor starts it, the operator pinches
+        # trial 1 on the absolute screen: the supervisor starts it (the tablet, on the arm
+        # screen, switches to the condition's screen), the operator pinches
+        tablet.tap("tab-arm", finger=7)
+        tablet.wait("s.mode === 'arm'")
         desk.tap("trial-start")
+        tablet.wait("s.mode === 'synergy_absolute'", 30000)
         tablet.page.wait_for_function(
             "parseFloat(document.querySelector('[data-testid=study-timer]').textContent) > 0.5",
             timeout=30000,
         )  # the timer runs on the tablet
         _text(desk, "trial-current", "Running: Pinch the ball")
-        tablet.tap("tab-synergy_absolute", finger=7)
-        tablet.wait("s.mode === 'synergy_absolute'")
         tablet.hold_interlock()
         box = tablet.page.get_by_test_id("touchpad").bounding_box()
         assert box is not None
@@ -160,6 +164,7 @@ def test_a_study_run_from_the_supervisors_page_and_the_tablet(
         # trial 2 on the relative screen: stopped, then judged a failure
         _text(tablet, "study-task", "Screen: Synergy rel.")
         desk.tap("trial-start")
+        tablet.wait("s.mode === 'synergy_relative' && s.speed_scale.value === 0.5", 30000)
         _text(desk, "trial-current", "Running: Pinch the ball")
         _type(desk, "note-text", "asked where the relative screen is")
         desk.tap("note-add")
@@ -185,6 +190,13 @@ def test_a_study_run_from_the_supervisors_page_and_the_tablet(
         ]
         assert all(t.log_file and (record / t.log_file).is_file() for t in trials)
         assert trials[0].log_file == trials[1].log_file  # the tablet's one session
+        lines = [json.loads(line) for line in (record / trials[0].log_file).open()]
+        assert {"type": "speed_scale", "value": 0.5} in [
+            {k: m[k] for k in ("type", "value")} for m in lines if m["type"] == "speed_scale"
+        ]  # the relative condition's setting, sent by the tablet and so recorded
+        assert {"type": "synergy", "name": "g2"} in [
+            {k: m[k] for k in ("type", "name")} for m in lines if m["type"] == "synergy"
+        ]
         answers = store.answers(study.id)
         assert len(answers) == 2 * (6 + 3)
         tlx = {(a["condition"], a["value"]) for a in answers if a["questionnaire"] == "tlx"}
