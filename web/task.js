@@ -1,7 +1,8 @@
 // The operator's side of a user study (docs/study.md "Server"): while a study has a current
 // participant, the tablet shows the current task in words with its timer (a banner that lets
 // every touch through), and after a condition the questionnaire that is due: raw NASA-TLX
-// (six scales, 0..100 in steps of 5, one tap each) and the plan's questions. A trial that
+// (six scales, 0..100 in steps of 5, one tap each; where the plan asks for the weighted TLX,
+// its 15 pairs, one tap each) and the plan's questions. A trial that
 // starts switches the tablet to its condition's screen and settings.
 
 import { onPress } from "./press.js";
@@ -75,10 +76,26 @@ function scaleRow(key, question, low, high, values, labels, chosen) {
   function complete() { return sheet.required.every((k) => chosen.has(k)); }
 }
 
+function pairRow(key, titles, chosen) {
+  const cells = el("div", { class: "cells pair", role: "radiogroup" });
+  titles.forEach((title, value) => {
+    const b = el("button", { testid: `pair-${key.slice(2)}-${value}`, "aria-pressed": "false" },
+      title);
+    onPress(b, () => {
+      chosen.set(key, value);
+      for (const other of cells.children) other.setAttribute("aria-pressed", String(other === b));
+      sheet.querySelector("[data-testid=questionnaire-submit]").disabled =
+        !sheet.required.every((k) => chosen.has(k));
+    });
+    cells.append(b);
+  });
+  return el("div", { class: "scale" }, cells);
+}
+
 function showQuestionnaire(due) {
   if (!due) { sheet?.remove(); sheet = null; sheetFor = null; return; }
   const key = JSON.stringify(due);
-  if (sheet && sheetFor === key) return;
+  if (sheet && (sheetFor === key || sheet.busy)) return; // never rebuilt under a submit
   sheet?.remove();
   sheetFor = key;
   const chosen = new Map();
@@ -91,6 +108,14 @@ function showQuestionnaire(due) {
     sheet.append(scaleRow(`tlx-${s.key}`, `${s.title}: ${s.question}`, s.low, s.high,
       tlxValues, false, chosen));
   }
+  if (due.pairs && due.pairs.length) {
+    sheet.append(el("h3", {}, "For each pair: which contributed more to your workload?"));
+  }
+  for (const [a, aTitle, b, bTitle] of due.pairs || []) {
+    const key = `p-${a}-${b}`;
+    sheet.required.push(key);
+    sheet.append(pairRow(key, [aTitle, bTitle], chosen));
+  }
   for (const q of due.questions) {
     sheet.required.push(`q-${q.id}`);
     const values = Array.from({ length: q.high - q.low + 1 }, (_, i) => q.low + i);
@@ -101,12 +126,23 @@ function showQuestionnaire(due) {
   submit.disabled = true;
   onPress(submit, async () => {
     submit.disabled = true;
+    const mine = sheet;
+    mine.busy = true;
     const pick = (prefix) => Object.fromEntries([...chosen].filter(([k]) => k.startsWith(prefix))
       .map(([k, v]) => [k.slice(prefix.length), v]));
+    const parts = [["tlx", due.tlx, "tlx-"], ["tlx_pairs", due.pairs || [], "p-"],
+      ["questions", due.questions, "q-"]];
     let error = null;
-    if (due.tlx.length) error = await post("answer", { questionnaire: "tlx", values: pick("tlx-") });
-    if (!error && due.questions.length) {
-      error = await post("answer", { questionnaire: "questions", values: pick("q-") });
+    try {
+      for (const [questionnaire, items, prefix] of parts) {
+        if (!error && items.length) {
+          error = await post("answer", { questionnaire, values: pick(prefix) });
+        }
+      }
+    } catch {
+      error = "The server cannot be reached: tap Done again.";
+    } finally {
+      mine.busy = false;
     }
     message.textContent = error ? error : "Thank you.";
     submit.disabled = false;

@@ -19,10 +19,11 @@ from typing import Any
 
 from mtrc.study.errors import StudyRefusedError
 from mtrc.study.plan import Plan
-from mtrc.study.questionnaire import TLX_SCALES, check_answers
+from mtrc.study.questionnaire import TLX_PAIRS, TLX_SCALES, check_answers
 from mtrc.study.store import Outcome, OutcomeSource, Participant, Study, StudyStore, Trial
 from mtrc.study.success import SuccessJudge
 
+TITLES = {scale.key: scale.title for scale in TLX_SCALES}
 KEPT_LOGS = "study-logs"
 """The folder of the record directory that keeps the trials' session logs (``_keep``)."""
 APPROACH_WORDS = {
@@ -233,8 +234,11 @@ class StudyDesk:
     # -- questionnaires ------------------------------------------------------------------------
 
     def _required(self, plan: Plan) -> set[str]:
-        return ({"tlx"} if plan.questionnaire.tlx else set()) | (
-            {"questions"} if plan.questionnaire.questions else set()
+        q = plan.questionnaire
+        return (
+            ({"tlx"} if q.tlx else set())
+            | ({"tlx_pairs"} if q.tlx_weighted else set())
+            | ({"questions"} if q.questions else set())
         )
 
     def questionnaire_due(self) -> str | None:
@@ -276,6 +280,9 @@ class StudyDesk:
                     "condition": due,
                     "tlx": [asdict(s) for s in TLX_SCALES]
                     if plan.questionnaire.tlx and "tlx" not in answered
+                    else [],
+                    "pairs": [[a, TITLES[a], b, TITLES[b]] for a, b in TLX_PAIRS]
+                    if plan.questionnaire.tlx_weighted and "tlx_pairs" not in answered
                     else [],
                     "questions": [q.model_dump() for q in plan.questionnaire.questions]
                     if "questions" not in answered

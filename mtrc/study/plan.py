@@ -156,7 +156,15 @@ class Questionnaire(_Strict):
     """What the tablet asks after each condition: raw NASA-TLX and the plan's questions."""
 
     tlx: bool = True
+    tlx_weighted: bool = False
+    """Also the 15 pairwise comparisons of the weighted NASA-TLX (needs ``tlx``)."""
     questions: tuple[Question, ...] = SEED_QUESTIONS
+
+    @model_validator(mode="after")
+    def _weighted_needs_scales(self) -> Questionnaire:
+        if self.tlx_weighted and not self.tlx:
+            raise ValueError("tlx_weighted needs tlx = true (the weights weigh the six scales)")
+        return self
 
 
 class StudyHead(_Strict):

@@ -21,7 +21,7 @@ from typing import Any
 
 from mtrc.study.export import Row
 from mtrc.study.plan import Plan
-from mtrc.study.questionnaire import TLX_KEYS, TLX_SCALES, raw_tlx
+from mtrc.study.questionnaire import TLX_KEYS, TLX_SCALES, raw_tlx, weighted_tlx
 
 
 def wilson(successes: int, n: int) -> tuple[float, float]:
@@ -186,19 +186,30 @@ def plot_learning(plan: Plan, trials: Sequence[Row]) -> str:
 
 
 def tlx_profiles(plan: Plan, answers: Sequence[Row]) -> dict[str, dict[str, float]]:
-    """Per condition: the mean of each TLX scale and ``raw`` (mean raw TLX of the
-    participants who answered all six)."""
+    """Per condition: the mean of each TLX scale, ``raw`` (mean raw TLX of the participants
+    who answered all six) and, where participants also answered the 15 pairs, ``weighted``
+    (their mean weighted TLX)."""
     out: dict[str, dict[str, float]] = {}
     for condition in plan.conditions:
         people: dict[str, dict[str, float]] = defaultdict(dict)
+        pairs: dict[str, dict[str, float]] = defaultdict(dict)
         for a in answers:
             if a["condition"] == condition.name and a["questionnaire"] == "tlx":
                 people[a["participant"]][a["item"]] = a["value"]
+            elif a["condition"] == condition.name and a["questionnaire"] == "tlx_pairs":
+                pairs[a["participant"]][a["item"]] = a["value"]
         complete = [v for v in people.values() if all(k in v for k in TLX_KEYS)]
         if complete:
             profile = {k: statistics.fmean(v[k] for v in complete) for k in TLX_KEYS}
             profile["raw"] = statistics.fmean(raw_tlx(v) for v in complete)
             profile["n"] = float(len(complete))
+            weighted = [
+                weighted_tlx(people[p], pairs[p])
+                for p in people
+                if all(k in people[p] for k in TLX_KEYS) and len(pairs.get(p, {})) == 15
+            ]
+            if weighted:
+                profile["weighted"] = statistics.fmean(weighted)
             out[condition.name] = profile
     return out
 
@@ -322,14 +333,27 @@ def render(
         "</figure>",
     ]
     if plan.questionnaire.tlx:
+        weighted = plan.questionnaire.tlx_weighted
         parts += [
-            "<h2>Workload (raw NASA-TLX)</h2><figure>",
+            "<h2>Workload (NASA-TLX)</h2><figure>",
             plot_tlx(plan, profiles),
             "</figure>",
             _table(
-                ["condition", "n", *[s.title for s in TLX_SCALES], "raw TLX"],
                 [
-                    [name, int(p["n"]), *[p[k] for k in TLX_KEYS], p["raw"]]
+                    "condition",
+                    "n",
+                    *[s.title for s in TLX_SCALES],
+                    "raw TLX",
+                    *(["weighted TLX"] if weighted else []),
+                ],
+                [
+                    [
+                        name,
+                        int(p["n"]),
+                        *[p[k] for k in TLX_KEYS],
+                        p["raw"],
+                        *([p.get("weighted")] if weighted else []),
+                    ]
                     for name, p in profiles.items()
                 ],
             ),

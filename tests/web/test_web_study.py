@@ -18,6 +18,7 @@ from playwright.sync_api import Browser
 
 from mtrc.config import load_settings
 from mtrc.server.app import create_app
+from mtrc.study.questionnaire import TLX_PAIRS
 from mtrc.study.store import StudyStore
 
 PLAN = """
@@ -37,6 +38,9 @@ settings = { synergy = "g2", speed_scale = 0.5 }
 [[tasks]]
 name = "pinch"
 text = "Pinch the ball between thumb and first finger."
+
+[questionnaire]
+tlx_weighted = true
 """
 
 
@@ -88,6 +92,10 @@ def _answer_questionnaire(tablet: Tablet, tlx: int, rating: int) -> None:
     tablet.page.get_by_test_id("questionnaire").wait_for(timeout=30000)
     for key in ("mental", "physical", "temporal", "performance", "effort", "frustration"):
         cell = tablet.page.get_by_test_id(f"tlx-{key}-{tlx}")
+        cell.scroll_into_view_if_needed()
+        tablet.tap_on(cell)
+    for a, b in TLX_PAIRS:  # the weighted TLX: always the first of each pair
+        cell = tablet.page.get_by_test_id(f"pair-{a}-{b}-0")
         cell.scroll_into_view_if_needed()
         tablet.tap_on(cell)
     for question in ("difficulty", "help", "intuitive"):
@@ -198,7 +206,9 @@ def test_a_study_run_from_the_supervisors_page_and_the_tablet(
             {k: m[k] for k in ("type", "name")} for m in lines if m["type"] == "synergy"
         ]
         answers = store.answers(study.id)
-        assert len(answers) == 2 * (6 + 3)
+        assert len(answers) == 2 * (6 + 15 + 3)
+        pairs = {a["value"] for a in answers if a["questionnaire"] == "tlx_pairs"}
+        assert pairs == {0.0}
         tlx = {(a["condition"], a["value"]) for a in answers if a["questionnaire"] == "tlx"}
         assert tlx == {("absolute", 35.0), ("relative", 60.0)}
         assert [n["text"] for n in store.notes(study.id)] == ["asked where the relative screen is"]
