@@ -12,11 +12,11 @@ import argparse
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mtrc.errors import MtrcError
-from mtrc.study.metrics import TrialMetrics, Window, trial_metrics
-from mtrc.study.store import Study, StudyStore
+if TYPE_CHECKING:  # the verbs import their modules when they run: `mtrc` starts fast
+    from mtrc.study.metrics import TrialMetrics
+    from mtrc.study.store import Study, StudyStore
 
 Replayer = Callable[[Path], Iterable[Mapping[str, Any]]]
 """Replays a touch log: its replay-output records with ``ik_failures`` (in time order)."""
@@ -27,6 +27,9 @@ def measure(
 ) -> tuple[dict[int, TrialMetrics], list[str]]:
     """The metrics of every ended trial that has its touch log, replaying each log once; and
     one remark per log that could not be used."""
+    from mtrc.errors import MtrcError
+    from mtrc.study.metrics import Window, trial_metrics
+
     windows: dict[str, list[Window]] = defaultdict(list)
     for trial in store.trials(study_id=study.id):
         if trial.log_file and trial.started_ms is not None and trial.ended_ms is not None:
@@ -47,6 +50,7 @@ def measure(
 
 def _store(args: argparse.Namespace) -> tuple[StudyStore, Path]:
     from mtrc.config import load_settings
+    from mtrc.study.store import StudyStore
 
     settings = load_settings(args.config, **{"server.record_dir": args.record})
     record_dir = Path(settings.server.record_dir)

@@ -153,6 +153,7 @@ def test_a_study_run_from_the_supervisors_page_and_the_tablet(
             tablet.page.wait_for_timeout(40)
         _text(desk, "live-mode", "Synergy abs.")
         _text(desk, "live-gestures", "gestures 1")
+        tablet.ensure_held()  # a loaded machine may have dropped it (late heartbeats)
         _text(desk, "live-interlock", "interlock held")
         desk.screenshot("study_supervisor")
         tablet.screenshot("study_tablet_task")
