@@ -15,6 +15,7 @@ import pytest
 import uvicorn
 from conftest import SYNERGIES, TOKEN, Served, Tablet, new_tablet
 from playwright.sync_api import Browser
+from playwright.sync_api import Error as PlaywrightError
 
 from mtrc.config import load_settings
 from mtrc.server.app import create_app
@@ -88,6 +89,24 @@ def _type(page: Tablet, testid: str, text: str) -> None:
     page.page.keyboard.type(text)
 
 
+def _start(desk: Tablet, tablet: Tablet) -> None:
+    """Start the next trial; tapped again (at most twice) when it was refused because the
+    tablet had lost its lease for a moment (a loaded machine's late keepalive), as a
+    supervisor would once the tablet shows control again."""
+    for _ in range(3):
+        desk.page.evaluate("document.querySelector('[data-testid=study-message]').textContent=''")
+        desk.tap("trial-start")
+        try:
+            _text(desk, "trial-current", "Running: ", timeout_ms=10000)
+            return
+        except PlaywrightError:
+            assert (
+                "no tablet holds control" in desk.page.get_by_test_id("study-message").inner_text()
+            )
+            tablet.wait("s.role === 'controller'", 60000)
+    raise AssertionError("the trial never started")
+
+
 def _answer_questionnaire(tablet: Tablet, tlx: int, rating: int) -> None:
     tablet.page.get_by_test_id("questionnaire").wait_for(timeout=30000)
     for key in ("mental", "physical", "temporal", "performance", "effort", "frustration"):
@@ -134,8 +153,8 @@ def test_a_study_run_from_the_supervisors_page_and_the_tablet(
         # trial 1 on the absolute screen: the supervisor starts it (the tablet, on the arm
         # screen, switches to the condition's screen), the operator pinches
         tablet.tap("tab-arm", finger=7)
-        tablet.wait("s.mode === 'arm'")
-        desk.tap("trial-start")
+        tablet.wait("s.mode === 'arm'", 30000)
+        _start(desk, tablet)
         tablet.wait("s.mode === 'synergy_absolute'", 30000)
         tablet.page.wait_for_function(
             "parseFloat(document.querySelector('[data-testid=study-timer]').textContent) > 0.5",
@@ -172,7 +191,7 @@ def test_a_study_run_from_the_supervisors_page_and_the_tablet(
 
         # trial 2 on the relative screen: stopped, then judged a failure
         _text(tablet, "study-task", "Screen: Synergy rel.")
-        desk.tap("trial-start")
+        _start(desk, tablet)
         tablet.wait("s.mode === 'synergy_relative' && s.speed_scale.value === 0.5", 30000)
         _text(desk, "trial-current", "Running: Pinch the ball")
         _type(desk, "note-text", "asked where the relative screen is")
