@@ -2,10 +2,11 @@
 ``[ros2]``, ``[fri]`` and ``[can]``.
 
 This module imports only pydantic, so ``mtrc.config`` can include the models without pulling in
-any middleware or robot code (DESIGN.md: ``touch`` reads the configuration and must not reach
-``robot``). Every model is immutable and rejects unknown keys, like the other sections.
+any middleware or robot code (docs/architecture.md "Dependency rules": ``touch`` reads the
+configuration and must not reach ``robot``). Every model is immutable and rejects unknown keys,
+like the other sections.
 
-Joint names: mtrc's names are PROTOCOL.md's (``lwr_arm_0_joint``, unprefixed ``FFJ3``). A bridge
+Joint names: mtrc's are docs/protocol.md's (``lwr_arm_0_joint``, unprefixed ``FFJ3``). A bridge
 maps them to the robot's names with ``arm_prefix``/``hand_prefix`` (e.g. Shadow's ``rh_``) and,
 overriding both, ``joint_names`` (mtrc name -> robot name). Incoming names are mapped back the
 same way; names that map to none of the bridge's joints are ignored.

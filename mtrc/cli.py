@@ -1,4 +1,4 @@
-"""The ``mtrc`` command: serve, replay, bench, ik, synergies, urdf, cert (PROTOCOL.md).
+"""The ``mtrc`` command: serve, replay, bench, ik, synergies, urdf, cert (docs/protocol.md).
 
 Each verb is a small function taking the parsed arguments and returning an exit code. Errors a
 user can cause are ``MtrcError``s and end in one line on stderr with exit code 2.
@@ -20,7 +20,7 @@ DEFAULT_URDF = Path("urdf") / "lwr_shadow.urdf"
 
 
 def _replay(args: argparse.Namespace) -> int:
-    """Replay a touch log headless (PROTOCOL.md): records to ``--out`` or stdout; exit 2 with
+    """Replay a touch log headless (docs/protocol.md): records to ``--out`` or stdout; exit 2 with
     one line naming the line number on a malformed log (nothing is written then)."""
     from mtrc.config import load_settings
     from mtrc.server.replay import read_entries, replay
@@ -200,7 +200,7 @@ def _cert(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``mtrc`` with all verbs of PROTOCOL.md."""
+    """The argument parser of ``mtrc`` with all verbs of docs/protocol.md."""
     parser = argparse.ArgumentParser(
         prog="mtrc", description="Multitouch control of a KUKA LWR 4+ with a Shadow hand."
     )
@@ -226,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     ik = verbs.add_parser(
         "ik",
         help="solve IK requests (JSON Lines in, responses out)",
-        description="One IK request (PROTOCOL.md) per line in; one response per line out, in "
+        description="One IK request (docs/protocol.md) per line in; one response per line out, in "
         "order: ok, error_code, solution, ms, position_error, orientation_error, evaluations. "
         "error_code: 0 success, 1 no solution within the budget, 2 only colliding solutions, "
         "3 wall-clock guard fired, 4 bad request line, 5 unknown link. A bad line gets "

@@ -1,7 +1,7 @@
 """One error tree for mtrc: every failure a user can cause or meet is an ``MtrcError``.
 
 Each subclass carries its data as attributes, so the server can turn it into an ``error`` frame
-(PROTOCOL.md) and the CLI into a one-line message, without parsing strings.
+(docs/protocol.md) and the CLI into a one-line message, without parsing strings.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The robot's public joint and link names (PROTOCOL.md), in the order every list uses.
+"""The robot's public joint and link names (docs/protocol.md), in the order every list uses.
 
 This leaf module imports nothing of mtrc, so that the wire models (``touch``), the robot model
 (``kinematics``) and the axes (``robot``) agree on names without importing each other.

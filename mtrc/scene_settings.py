@@ -2,7 +2,8 @@
 
 The table top the objects stand on, and the graspable objects (shape, size, mass, friction,
 where they start). This module imports only pydantic, so ``mtrc.config`` includes it without
-pulling in MuJoCo (DESIGN.md: ``touch`` reads the configuration and must not reach ``robot``).
+pulling in MuJoCo (docs/architecture.md "Dependency rules": ``touch`` reads the configuration
+and must not reach ``robot``).
 
 Frames and units: world frame (origin on the floor below the arm base, z up) [m], masses [kg],
 angles [rad]. An object starts resting on the table top at ``position`` (its x, y), turned by

@@ -1,4 +1,4 @@
-"""The mtrc command: every PROTOCOL.md verb exists; usage errors exit 2."""
+"""The mtrc command: every docs/protocol.md verb exists; usage errors exit 2."""
 
 import subprocess
 import sys
@@ -11,7 +11,7 @@ VERBS = ["serve", "replay", "bench", "ik", "synergies", "urdf", "cert"]
 
 
 def test_help_lists_every_verb(capsys: pytest.CaptureFixture[str]) -> None:
-    """`mtrc --help` names all verbs of PROTOCOL.md."""
+    """`mtrc --help` names all verbs of docs/protocol.md."""
     with pytest.raises(SystemExit) as exited:
         main(["--help"])
     assert exited.value.code == 0

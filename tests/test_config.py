@@ -9,7 +9,7 @@ from mtrc.errors import ConfigError
 
 
 def test_defaults_are_protocol_defaults() -> None:
-    """With no file and no environment, every key has the default PROTOCOL.md documents."""
+    """With no file and no environment, every key has the default docs/protocol.md documents."""
     settings = load_settings()
     assert settings.gesture.settle_s == 0.25
     assert settings.gesture.deadband_mm == 1.0

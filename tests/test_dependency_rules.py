@@ -1,4 +1,4 @@
-"""DESIGN.md's dependency rules hold for every module of the package (an arrow is an import):
+"""docs/architecture.md's dependency rules hold for every module (an arrow is an import):
 never ``kinematics``, ``touch`` or ``robot`` importing ``server``; never ``touch`` importing
 ``control``, ``kinematics`` or ``robot`` (not even through ``mtrc.config``); nothing outside
 the bridges importing a bridge except the backend registry."""

@@ -4,7 +4,7 @@
 //
 // Every button acts on its own pointer events (press.js), never on `click`, so that a second
 // finger works while one holds the interlock. The interlock button, the status chips and the
-// message line show what the server says, not what the page hopes (PROTOCOL.md "The page").
+// message line show what the server says, not what the page hopes (docs/protocol.md "The page").
 
 import { AxesScreen } from "./axes.js";
 import { loadPxPerMm, setupCalibration } from "./calibration.js";

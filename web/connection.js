@@ -1,4 +1,4 @@
-// The websocket to the server (PROTOCOL.md "Websocket"): connect with the page's token,
+// The websocket to the server (docs/protocol.md "Websocket"): connect with the page's token,
 // say hello, ask for the controller lease, reconnect after a loss. Times `t` are
 // performance.now() milliseconds.
 //

@@ -3,7 +3,7 @@
 // touches); the server stops the robot 250 ms after the last one. Released (finger up,
 // cancelled, capture lost, page hidden) it sends `interlock {engaged: false}` at once.
 //
-// What the button shows is the truth (PROTOCOL.md "The page", `data-state`):
+// What the button shows is the truth (docs/protocol.md "The page", `data-state`):
 // - `off`: not pressed (or pressed and not yet confirmed by the server);
 // - `engaged`: pressed, and the server's effective interlock (`state.interlock`) is true;
 // - `dropped`: pressed, but the server's effective interlock is false while this page holds the

@@ -1,4 +1,4 @@
-// The speed-scale control (an additive extension of PROTOCOL.md: the `speed_scale` message and
+// The speed-scale control (an additive extension of docs/protocol.md: the `speed_scale` message and
 // `state.speed_scale` {value, max}): buttons for a fraction of the server's configured
 // axes.speed_scale, the most a page may ask for. The server's state marks the active button and
 // shows the live value, so every page shows the same; slowing down works with the interlock

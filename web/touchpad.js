@@ -1,5 +1,5 @@
 // The touch area: Pointer Events with pointer capture and coalesced samples, batched once per
-// animation frame into `pointers` messages (PROTOCOL.md). Coordinates are CSS pixels of the
+// animation frame into `pointers` messages (docs/protocol.md). Coordinates are CSS pixels of the
 // touch area, origin top-left. The positions of pointers are kept for the overlay, lifted ones
 // too (the fingertip screen draws them hollow).
 

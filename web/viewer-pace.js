@@ -1,6 +1,6 @@
 // Lets the tablet page pause viser's 3D view while it is embedded. The frame shares the page's
 // main thread, and with software GL a frame of the view took 0.3 s and more of it, which
-// starved the page's touch handling and its dead-man heartbeats (PROTOCOL.md "The page").
+// starved the page's touch handling and its dead-man heartbeats (docs/protocol.md "The page").
 // Loaded first in viser's page (before its scripts), this wraps requestAnimationFrame: while
 // `window.mtrcPace.paused` is true (the tablet page sets it while the interlock is held),
 // animation-frame callbacks wait (those asked for before the pause too), and run on the first

@@ -1,6 +1,6 @@
 // The 3D view panel: viser's client in an iframe of the same origin (`welcome.viewer_url`).
 // The frame shares this page's main thread, so its cost must not delay touches and dead-man
-// heartbeats (PROTOCOL.md "The page"): under software GL (no GPU: SwiftShader, llvmpipe) the
+// heartbeats (docs/protocol.md "The page"): under software GL (no GPU: SwiftShader, llvmpipe) the
 // view draws at pixel ratio 0.35 and pauses while the interlock is held (viewer-pace.js,
 // loaded first in viser's page); with a GPU it draws as viser does. A hidden view costs
 // nothing (the frame is unloaded).

@@ -1,4 +1,4 @@
-// Sentences for a person (PROTOCOL.md "The page", `message`): what happened and what to do,
+// Sentences for a person (docs/protocol.md "The page", `message`): what happened and what to do,
 // without protocol field names. The server's `error` frames and `state.ik` carry a `detail`
 // sentence; the common refusals get the page's own words, anything else the server's.
 

@@ -1,6 +1,6 @@
 """``mtrc bench pipeline``: touches through the Runtime on the real clock; the server under load.
 
-Three results (PROTOCOL.md "Benchmark output", solver ``mtrc``):
+Three results (docs/protocol.md "Benchmark output", solver ``mtrc``):
 
 - ``pipeline_synergy``: a 120 Hz two-finger pinch/rotate stream in ``synergy_absolute``.
 - ``pipeline_arm``: a 120 Hz three-finger drag in the same screen: palm goals, IK in its worker

@@ -1,6 +1,6 @@
 """Benchmark figures: statistics of one problem/solver run, the machine, the table and the JSON.
 
-The JSON is PROTOCOL.md's "Benchmark output": ``{"machine": {...}, "results": [...]}``, each
+The JSON is docs/protocol.md's "Benchmark output": ``{"machine": {...}, "results": [...]}``, each
 result ``{"bench", "solver", "n", "success_rate", "time_ms": {"mean", "p50", "p99", "max"},
 ...extra figures}``. Times include failures (a failure costs all the time it took).
 """
@@ -46,7 +46,7 @@ def result(
     tolerance: tuple[float, float],
     **extra: Any,
 ) -> Result:
-    """One result record of PROTOCOL.md with the shared extra figures.
+    """One result record of docs/protocol.md with the shared extra figures.
 
     Extras: ``budget_ms``, ``tolerance`` (position [m], orientation [rad]), and the median and
     worst goal errors of the answers, ``position_error_m`` / ``orientation_error_rad``.
@@ -187,7 +187,7 @@ def table(results: Sequence[Result]) -> str:
 
 
 def write_json(path: Path, machine_info: dict[str, Any], results: Sequence[Result]) -> None:
-    """Write PROTOCOL.md's benchmark JSON to ``path``."""
+    """Write docs/protocol.md's benchmark JSON to ``path``."""
     document = {"machine": machine_info, "results": list(results)}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")

@@ -1,5 +1,5 @@
 """CartesianArm: the palm target, its IK goals and the safety checks of their answers (seed
-5.5.2, DESIGN.md "CartesianArm").
+5.5.2, docs/architecture.md "Seed semantics kept").
 
 Pure logic, no clock and no I/O: the Runtime passes the robot's state in (``RobotState``: joint
 values [rad] in ``mtrc.names.ALL_JOINTS`` order), posts the ``IKJob``s returned here to its IK

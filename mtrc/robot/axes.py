@@ -23,7 +23,7 @@ Rules (SI units throughout: [rad], [rad/s], [rad/s^2], [rad/s^3], [s]):
   applies from the next tick on. Dropping it below an axis's current speed is a stop (below).
 - Limits: targets are clipped into ``[lower, upper]``, and so are measured values copied into
   targets and the commands sent.
-- Stops (PROTOCOL.md "Stopping"): ``stop()``, releasing the interlock, a speed-scale drop below a
+- Stops (docs/protocol.md "Stopping"): ``stop()``, releasing the interlock, a speed drop below a
   current speed and ``lose_robot`` of another group *brake*: every moving axis decelerates along
   its current motion to standstill at its ``stop_deceleration`` (within its jerk limit), and its
   target becomes the position where it comes to rest. The command never reverses. An axis at rest
@@ -87,7 +87,7 @@ DEFAULT_MAX_JERK: Final[dict[str, float]] = {"arm": 10.0, "hand": 200.0}
 
 STOP_TIME_S: Final = 1.5
 """A braking stop decelerates at least at ``max_velocity / STOP_TIME_S``, so that with the jerk
-ramps a joint at full speed is at rest within 2 s (PROTOCOL.md "Stopping")."""
+ramps a joint at full speed is at rest within 2 s (docs/protocol.md "Stopping")."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -124,7 +124,7 @@ class AxisSpec:
     """One axis (joint) of the robot.
 
     Attributes:
-        name: the joint name (PROTOCOL.md), e.g. ``lwr_arm_0_joint`` or ``FFJ3``.
+        name: the joint name (docs/protocol.md), e.g. ``lwr_arm_0_joint`` or ``FFJ3``.
         group: ``"arm"`` or ``"hand"``: which command group (and usually backend) drives it.
         lower: lower position limit [rad].
         upper: upper position limit [rad], ``>= lower``.
@@ -212,7 +212,7 @@ class AxesSnapshot:
         initialized: ``status == "ok"``: targets are accepted (if the interlock is engaged) and
             commands are produced.
         interlock: the interlock is engaged (the robot may move).
-        status: ``"initializing"``, ``"ok"`` or ``"lost"`` (PROTOCOL.md ``state.robot``).
+        status: ``"initializing"``, ``"ok"`` or ``"lost"`` (docs/protocol.md ``state.robot``).
         samples: fresh samples counted towards (re-)initialisation, the minimum over all axes,
             capped at ``init_samples`` (for an "initialising 12/20" display).
     """
@@ -714,7 +714,7 @@ class AxisManager:
             self._notify()
 
     def stop(self) -> None:
-        """Brake every moving axis to standstill and hold there (PROTOCOL.md "Stopping").
+        """Brake every moving axis to standstill and hold there (docs/protocol.md "Stopping").
 
         Always allowed. While locked it does nothing (releasing the interlock already stopped
         the robot); before initialisation there is nothing to stop; a lost group has stopped.
@@ -756,7 +756,7 @@ class AxisManager:
         Always allowed (interlock held or not, robot initialised or not); a ceiling, if any, is
         the caller's business. Targets are kept: a move in progress goes on at the new speed.
         A scale below an axis's current commanded speed is a stop: every moving axis brakes to
-        standstill (PROTOCOL.md "Stopping"). Constant moves in progress are clipped to the new
+        standstill (docs/protocol.md "Stopping"). Constant moves in progress are clipped to the new
         maximum speed (and observers told); raising the scale later does not speed them up
         again, a new ``start_moving`` does. A non-finite value or one outside (0, 1] raises
         ``BadMessageError`` and changes nothing.

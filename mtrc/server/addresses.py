@@ -1,5 +1,5 @@
 """Where a tablet can reach this server: the machine's interface addresses, or the configured
-``server.public_url`` (PROTOCOL.md "Command line": the banner and its QR code).
+``server.public_url`` (docs/protocol.md "Command line": the banner and its QR code).
 
 The interface list comes from the kernel through ``ifaddr`` (no name resolution, no traffic):
 on a stock Debian/Ubuntu machine ``gethostname()`` resolves to 127.0.1.1, which no tablet can

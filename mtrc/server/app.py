@@ -1,6 +1,6 @@
 """The web application: ``create_app(settings)`` (FastAPI) and ``serve(settings)`` (uvicorn).
 
-Routes (PROTOCOL.md):
+Routes (docs/protocol.md):
 
 - ``GET /?token=T``: the tablet page (``web/index.html``); its files under ``/static/``.
 - ``GET /healthz``: ``{"status": "ok"}`` (200) once the Runtime runs, 503 before.
@@ -56,7 +56,7 @@ WS_PING_INTERVAL_S: Final = 3.0
 """Keepalive pings go to every websocket this often [s] (uvicorn's ``ws_ping_interval``)."""
 WS_PING_TIMEOUT_S: Final = 4.0
 """A socket whose pong is this late [s] is closed (uvicorn's ``ws_ping_timeout``): a frozen page
-that never closes its socket is found within interval + timeout = 7 s (PROTOCOL.md: its lease
+that never closes its socket is found within interval + timeout = 7 s (docs/protocol.md: its lease
 returns within 12 s)."""
 YIELD_EVERY: Final = 32
 """A session's receive loop yields to the event loop after this many frames."""
@@ -280,7 +280,7 @@ def create_app(
     @app.get("/settings.json")
     async def page_settings(request: Request) -> JSONResponse:
         """The configured settings, read-only, for pages and scripts (an additive extension of
-        PROTOCOL.md; the live speed scale is in ``state.speed_scale``)."""
+        docs/protocol.md; the live speed scale is in ``state.speed_scale``)."""
         if not token_ok(_given_token(request.query_params, request.cookies), served.token):
             return JSONResponse({"error": "pairing token needed"}, status_code=403)
         return JSONResponse(

@@ -1,4 +1,5 @@
-"""The IK worker: a one-slot mailbox in front of the IK solver (DESIGN.md "Data flow").
+"""The IK worker: a one-slot mailbox in front of the IK solver (docs/architecture.md "Time and
+threads").
 
 The controls (``mtrc.control.arm``, ``mtrc.control.fingertips``) turn goals into ``IKJob``s; the
 Runtime posts them here and collects ``IKAnswer``s in its ``poll``. Two implementations with one
@@ -25,7 +26,7 @@ it is ready (its model built), a job unanswered for more than ``hung_after`` (1 
 server's jobs) while the worker used no CPU time on it (``/proc/PID/stat``; a worker that is
 merely slow on a loaded machine keeps computing and is given up to ``BUSY_LIMIT_S``) is answered
 as failed (``STALLED``, error code 3), the worker is killed and a new one started; the operator
-log says so (PROTOCOL.md "Websocket").
+log says so (docs/protocol.md "Websocket").
 """
 
 from __future__ import annotations

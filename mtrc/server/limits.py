@@ -1,5 +1,5 @@
 """Per-connection message limits: a token bucket for the rate, a flood watch and a tally of the
-frames dropped for the rate (PROTOCOL.md "Websocket").
+frames dropped for the rate (docs/protocol.md "Websocket").
 
 - ``RateLimiter``: on average ``rate_hz`` messages per second are handled, ``burst`` at once; the
   rest are dropped (``rate_limited``), and the connection stays open.

@@ -2,7 +2,7 @@
 (``state.notice``), so that every non-movement of the robot has words on the page.
 
 - ``ik_detail(code, owner, max_jump_deg)``: what an IK error code means for the arm or the
-  fingertip mapping, and what to do (PROTOCOL.md ``state.ik``); None for success.
+  fingertip mapping, and what to do (docs/protocol.md ``state.ik``); None for success.
 - ``clip_detail(wanted, got, box)``: a palm target or fingertip plane that was kept inside the
   safe box, in words naming the side; None when nothing was clipped.
 - ``Notices``: the latest notice, ``{"n", "detail"}`` in ``state.notice``; ``n`` counts the

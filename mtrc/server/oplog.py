@@ -1,8 +1,8 @@
 """The operator log: one INFO line per event a person running ``mtrc serve`` wants to see.
 
 Lines go to the ``mtrc.operator`` logger; ``mtrc serve`` prints the ``mtrc`` loggers to stderr
-(``configure``). What is logged (PROTOCOL.md, issue "an operator log"): a connection opening and
-closing (client address, role), lease changes, an interlock drop and its cause, an IK failure
+(``configure``). What is logged (docs/operations.md, issue "an operator log"): a connection opening
+and closing (client address, role), lease changes, an interlock drop and its cause, an IK failure
 streak and its end, a hung IK worker, a flooding connection closed, recording problems. The
 bridges' lost / back lines come from the Runtime's own logger at WARNING. Never the pairing token:
 nothing here is given a URL or a query string.

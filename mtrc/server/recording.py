@@ -1,4 +1,4 @@
-"""Session recording: one touch log (PROTOCOL.md "Touch log") per websocket connection.
+"""Session recording: one touch log (docs/protocol.md "Touch log") per websocket connection.
 
 Files are ``DIR/session-YYYYMMDD-HHMMSS-NNNN.jsonl`` (UTC, NNNN the connection's number in this
 server's life), written line by line by ``mtrc.touch.log.TouchLogWriter`` so that a crash loses

@@ -1,4 +1,4 @@
-"""``mtrc replay``: a touch log through the Runtime, headless and deterministic (PROTOCOL.md
+"""``mtrc replay``: a touch log through the Runtime, headless and deterministic (docs/protocol.md
 "Touch log", "Replay output").
 
 The Runtime runs with the simulated robot (or, where the config says ``mujoco``, the physics
@@ -15,7 +15,7 @@ then its record is written. A message the Runtime refuses (as the live server wo
 ``error`` frame) changes nothing and still gets its record. ``invalid`` lines get no record but
 count in ``in``.
 
-Records are compact JSON, one per line, with the fields of PROTOCOL.md: ``in``, ``t``, ``type``,
+Records are compact JSON, one per line, with docs/protocol.md's fields: ``in``, ``t``, ``type``,
 ``mode``, ``interlock``, ``gestures``, ``amplitudes``, ``palm``, ``fingertips``, ``targets``,
 ``current_targets``, ``measured`` (every joint by name [rad]; a value not measured yet is null).
 """

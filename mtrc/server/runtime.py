@@ -1,4 +1,4 @@
-"""The Runtime: wires parser -> controls -> IK worker -> axes -> backends (DESIGN.md).
+"""The Runtime: wires parser -> controls -> IK worker -> axes -> backends (docs/architecture.md).
 
 This module is the composition root, and the Runtime the one stateful object that composes the
 pure parts for a given ``Clock``: the ``GestureParser``, the synergy control, the Cartesian arm
@@ -18,8 +18,8 @@ ticks and when a message arrives (``handle``), never at the moment ``poll`` happ
 called: the live server and a replay of its log (which polls at the messages' receive times
 only) then stop the robot at the same moment.
 
-Interlock (PROTOCOL.md): the robot may move only while the controller holds the interlock.
-The robot stops (a braking stop, PROTOCOL.md "Stopping": every moving joint brakes to rest and
+Interlock (docs/protocol.md): the robot may move only while the controller holds the interlock.
+The robot stops (a braking stop, docs/protocol.md "Stopping": every moving joint brakes to rest and
 holds there; new targets refused, pending IK goals dropped) when the controller releases it,
 when its heartbeats (``heartbeat`` or an engaging ``interlock``) stop for
 ``HEARTBEAT_TIMEOUT_S``, and when its socket closes (``controller_lost``); the effective
@@ -51,7 +51,7 @@ In detail:
 - ``arm``: a 1 cm tele-op step of the palm target (from the measured palm when there is no
   target) or the home move. ``plane``: moves the fingertip plane (clipped); fingertips in use
   get a new goal.
-- ``speed_scale`` (additive extension of PROTOCOL.md): the AxisManager's live speed scale, from
+- ``speed_scale`` (additive extension of docs/protocol.md): the AxisManager's live speed scale, from
   the next tick on (constant moves in progress are clipped to it). A value above the configured
   ``axes.speed_scale`` (the ceiling) is refused: a page may slow the robot, never speed it past
   the configuration. Allowed with the interlock released (slowing down is always safe). The
@@ -136,7 +136,7 @@ __all__ = [
 ]
 
 HEARTBEAT_TIMEOUT_S: Final = 0.25
-"""The robot stops when the controller's heartbeats stop for this long [s] (PROTOCOL.md)."""
+"""The robot stops when the controller's heartbeats stop for this long [s] (docs/protocol.md)."""
 
 CLOSE_BRAKE_S: Final = 3.0
 """``close`` waits at most this long for a braking stop to end [s]."""
@@ -787,7 +787,7 @@ class Runtime:
         return self._fingertips.records()
 
     def state(self) -> dict[str, Any]:
-        """PROTOCOL.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
+        """docs/protocol.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
         the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
         ceiling (fractions of the axes' maximum speeds); ``notice``: ``{n, detail}``, the
         latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
@@ -822,7 +822,7 @@ class Runtime:
         }
 
     def welcome(self) -> dict[str, Any]:
-        """PROTOCOL.md's ``welcome`` fields but ``role`` and ``viewer_url``. ``synergies`` are
+        """docs/protocol.md's ``welcome`` fields but ``role`` and ``viewer_url``. ``synergies`` are
         the loaded synergies' names (``g1`` ..; their titles are
         ``mtrc.control.synergy.SYNERGY_TITLES``), empty without synergy data.
 

@@ -4,7 +4,7 @@
 single asyncio event loop and never blocks it: frames are handled synchronously as they arrive,
 and each session sends from its own task, so a slow client delays only itself.
 
-Rules (PROTOCOL.md "Websocket"):
+Rules (docs/protocol.md "Websocket"):
 
 - A session starts as an observer. ``control take`` grants the lease when no one holds it (and no
   other page's lease is kept for its reconnection); ``control`` with ``take: false`` gives it up.

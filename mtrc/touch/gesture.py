@@ -16,8 +16,8 @@ new ``Gesture`` values as pointers come, move and go.
   pointer count changes (``with_pointer``, ``without_pointer``), never when pointers move, so a
   rotating gesture keeps its thumb;
 - orientation ``o(G) = sign(v_x) * arccos(-v_y / |v|)`` with ``v = c(G) - th(G)`` and
-  ``sign(0) = +1`` (seed eq. 4.5 with the worked example's sign convention, DESIGN.md): the
-  clockwise angle on screen from straight up to ``v``, in ``(-pi, pi]``. It is 0 for a
+  ``sign(0) = +1`` (seed eq. 4.5 with the worked example's sign convention, docs/architecture.md):
+  the clockwise angle on screen from straight up to ``v``, in ``(-pi, pi]``. It is 0 for a
   one-pointer gesture and whenever ``|v| = 0``.
 """
 
@@ -90,7 +90,8 @@ def size(points: Sequence[Point]) -> float:
 
 
 def orientation(v: Point) -> float:
-    """o for the vector ``v = c(G) - th(G)`` [rad] (seed eq. 4.5, DESIGN.md).
+    """o for the vector ``v = c(G) - th(G)`` [rad] (seed eq. 4.5; docs/architecture.md "Seed
+    semantics kept").
 
     ``sign(v_x) * arccos(-v_y / |v|)`` with ``sign(0) = +1``: 0 when ``v`` points up on screen,
     +pi/2 right, -pi/2 left, pi down; always in ``(-pi, pi]``; 0 for ``|v| = 0``. Computed as
@@ -227,7 +228,7 @@ class Gesture:
         return orientation((cx - th.x, cy - th.y))
 
     def to_record(self) -> dict[str, Any]:
-        """The replay output's / ``state``'s gesture record (PROTOCOL.md)."""
+        """The replay output's / ``state``'s gesture record (docs/protocol.md)."""
         return {
             "id": self.id,
             "pointers": list(self.pointer_ids),

@@ -1,4 +1,4 @@
-"""Touch logs (PROTOCOL.md "Touch log"): JSON Lines of the client messages a server received.
+"""Touch logs (docs/protocol.md "Touch log"): JSON Lines of the client messages a server received.
 
 Line 1 may be a header ``{"type": "log", "v": 1, ...free metadata}``. Every other line is one
 client message as received (its JSON object, keys in the order received), plus ``rt``, the
@@ -41,7 +41,7 @@ LOG_VERSION: Final = 1
 """The header's ``v``."""
 
 MAX_RAW_BYTES: Final = 4096
-"""An invalid frame is kept cut to this many bytes of UTF-8 (PROTOCOL.md: 4 KiB)."""
+"""An invalid frame is kept cut to this many bytes of UTF-8 (docs/protocol.md: 4 KiB)."""
 
 MAX_LINE_BYTES: Final = 4 * MAX_FRAME_BYTES
 """Longest line read [bytes]: a logged frame plus ``rt``, re-encoded, with room to spare."""

@@ -1,4 +1,5 @@
-"""GestureParser: pointer events in, gesture events out (seed 5.5.1, DESIGN.md "Gestures").
+"""GestureParser: pointer events in, gesture events out (seed 5.5.1; docs/architecture.md "Seed
+semantics kept").
 
 The parser is fed raw pointer events (``down``, ``move``, ``up``, ``cancel``) in CSS pixels with
 the caller's time [s] (never the wall clock), and answers with ``GestureEvent`` lists:

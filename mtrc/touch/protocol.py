@@ -1,7 +1,7 @@
-"""The websocket's wire messages (PROTOCOL.md "Websocket"): the single source of truth.
+"""The websocket's wire messages (docs/protocol.md "Websocket"): the single source of truth.
 
 Client messages are strict: every number must be a finite JSON number (integers and decimals
-both count, booleans and strings do not), every bound of PROTOCOL.md is enforced, and unknown
+both count, booleans and strings do not), every bound of docs/protocol.md is enforced, and unknown
 fields are refused, so a typo in a page or a script is caught instead of silently ignored. Times
 ``t`` are milliseconds on the client's monotonic clock, screen coordinates are CSS pixels of the
 touch area (origin top-left, y down), lengths are metres, velocities rad/s.
@@ -12,10 +12,10 @@ where it could be read, else None. A touch log's ``rt`` field belongs to the log
 (``mtrc.touch.log``), not to the wire: a live frame carrying ``rt`` is refused like any other
 unknown field.
 
-Additive extensions, proposed for PROTOCOL.md (old clients and logs stay valid): the client
-message ``speed_scale`` (``SpeedScale``) and the ``state`` field ``speed_scale``
-(``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the scene a
-``detail`` sentence naming what fell off the table (``SceneState``).
+Additive extensions (docs/protocol.md "Since the first version"; old clients and logs stay
+valid): the client message ``speed_scale`` (``SpeedScale``) and the ``state`` field
+``speed_scale`` (``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the
+scene a ``detail`` sentence naming what fell off the table (``SceneState``).
 
 Server messages (``welcome``, ``state``, ``error``) are models too; the server serialises them
 with ``dump_server_message`` (compact JSON) and builds error frames with ``error_frame``.
@@ -52,10 +52,10 @@ MAX_FRAME_BYTES: Final = 65536
 """Longest accepted text frame [bytes]; 200 pointer events take about 12 KiB."""
 
 MAX_EVENTS_PER_FRAME: Final = 200
-"""Most pointer events in one ``pointers`` frame (PROTOCOL.md)."""
+"""Most pointer events in one ``pointers`` frame (docs/protocol.md)."""
 
 MAX_POINTERS_DOWN: Final = 10
-"""Most distinct pointer ids down at once (PROTOCOL.md)."""
+"""Most distinct pointer ids down at once (docs/protocol.md)."""
 
 MAX_COORDINATE_PX: Final = 1.0e6
 """Sanity bound on a pointer coordinate's magnitude [CSS px]; touch areas are <= 100000 px."""
@@ -336,7 +336,7 @@ class Plane(ClientMessageBase):
 
 
 class SpeedScale(ClientMessageBase):
-    """Change the live speed scale (an additive extension of PROTOCOL.md): every axis's maximum
+    """Change the live speed scale (an additive extension of docs/protocol.md): every axis's maximum
     speed becomes ``max_velocity * value`` [rad/s]. ``0 < value <= 1``; the server refuses a
     value above its configured ``axes.speed_scale`` (a page may slow the robot, never speed it
     past the configuration). Controller only; allowed with the interlock released."""
@@ -393,7 +393,7 @@ CLIENT_MESSAGE_TYPES: Final[dict[str, type[ClientMessageBase]]] = {
         SceneReset,
     )
 }
-"""Each client message ``type`` and its model, in PROTOCOL.md's order (then the additive
+"""Each client message ``type`` and its model, in docs/protocol.md's order (then the additive
 extensions: ``speed_scale``, then ``scene_reset``)."""
 
 CLIENT_MESSAGE_ADAPTER: Final[TypeAdapter[ClientMessage]] = TypeAdapter(ClientMessage)
@@ -523,7 +523,7 @@ class State(_ServerModel):
     fingertips: list[FingertipRecord]
     ik: IkStatus | None
     speed_scale: SpeedScaleState
-    """The live speed scale and its ceiling (additive extension of PROTOCOL.md)."""
+    """The live speed scale and its ceiling (additive extension of docs/protocol.md)."""
     notice: Notice | None = None
     """The latest notice (additive extension)."""
     palm_yaw: float | None = None

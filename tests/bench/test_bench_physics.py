@@ -1,5 +1,5 @@
 """``mtrc bench physics`` measures the physics backend's real-time factor and writes
-PROTOCOL.md's benchmark JSON."""
+docs/protocol.md's benchmark JSON."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`mtrc bench pipeline`: a short real run writes PROTOCOL.md's JSON with figures of real work.
+"""`mtrc bench pipeline`: a short real run writes docs/protocol.md's JSON with figures of real work.
 
 One run of 2 s per stream (``--samples 2``) is shared by the tests below; they check what the
 run produced, never how fast it was.
@@ -43,7 +43,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
 
 def test_writes_protocol_json_with_the_three_results(run: Run) -> None:
     """The run exits 0, prints a table and progress lines, and writes {machine, results} with
-    the pipeline's three results and the three motion results, each in PROTOCOL.md's result
+    the pipeline's three results and the three motion results, each in docs/protocol.md's result
     shape."""
     assert run.code == 0
     assert all(name in run.out for name in BENCHES + MOTION)  # the tables on stdout

@@ -249,7 +249,7 @@ def test_speed_scale_halves_the_top_speed() -> None:
 def test_a_live_speed_scale_above_the_speeds_slows_a_move_and_one_below_brakes() -> None:
     """Lowering the scale mid-move to a speed above every joint's current speed: the move
     goes on, no faster than the new maximum, and arrives. Lowering it below a joint's speed
-    is a stop (PROTOCOL.md "Stopping"): every moving joint brakes to rest, never turning back,
+    is a stop (docs/protocol.md "Stopping"): every moving joint brakes to rest, never turning back,
     moves are refused until then, and the targets are where the joints come to rest."""
     manager = ready()
     manager.set_targets({"lwr_arm_0_joint": -2.5})
@@ -470,7 +470,7 @@ def test_while_locked_nothing_moves(moves: list[float], ops: list[tuple[str, obj
 
 
 def test_stop_brakes_to_rest_cancels_moves_and_refuses_moves_until_rest() -> None:
-    """Stop brakes every axis to standstill and holds there (PROTOCOL.md "Stopping"): a
+    """Stop brakes every axis to standstill and holds there (docs/protocol.md "Stopping"): a
     constant move ends, nothing turns back, new targets are refused while braking and taken
     again at rest; an axis at rest stays exactly where it is."""
     manager = ready()

@@ -1,4 +1,4 @@
-"""Braking stops as an operator sees them (PROTOCOL.md "Stopping"): for every stop cause, a
+"""Braking stops as an operator sees them (docs/protocol.md "Stopping"): for every stop cause, a
 joint moving fast brakes along its motion, never turns back, and rests within its braking
 distance; the robot then holds there. Runs the real Runtime with simulated arm and hand robots
 (noise-free, so the measured values show the motion itself) on a virtual clock."""

@@ -95,7 +95,7 @@ class Talk:
 
     def rests(self, state: State) -> State:
         """After a stop that ``state`` shows: the first state in which the robot has braked to
-        rest (PROTOCOL.md "Stopping", within 2 s); its targets are ``state``'s, fixed at the
+        rest (docs/protocol.md "Stopping", within 2 s); its targets are ``state``'s, fixed at the
         stop."""
         rest = self.state_where(lambda s: s["joints"]["target"] == s["joints"]["current_target"])
         assert targets(rest) == targets(state), "the targets changed while braking"

@@ -171,7 +171,7 @@ def test_cert_writes_a_private_key_and_a_certificate(tmp_path: Path) -> None:
 def test_serve_passes_its_options_to_the_server(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """`mtrc serve` options become settings (PROTOCOL.md's flags)."""
+    """`mtrc serve` options become settings (docs/protocol.md's flags)."""
     seen: list[Settings] = []
 
     def serve(s: Settings) -> int:

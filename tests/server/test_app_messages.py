@@ -1,5 +1,5 @@
 """The websocket carries every client message type to the robot (real Runtime, simulated robot):
-each has the effect PROTOCOL.md gives it, for the controller only."""
+each has the effect docs/protocol.md gives it, for the controller only."""
 
 from __future__ import annotations
 
@@ -160,7 +160,7 @@ def test_axis_moves_one_joint_and_zero_velocity_stops_it(client: TestClient) -> 
 
 def test_stop_brakes_a_move_to_rest(client: TestClient) -> None:
     """`stop` ends a move: the targets become where the robot comes to rest, at once, and
-    every current target gets there (PROTOCOL.md "Stopping")."""
+    every current target gets there (docs/protocol.md "Stopping")."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()

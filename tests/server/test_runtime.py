@@ -1,6 +1,6 @@
 """The Runtime: controller messages move the simulated robot as the page expects, the robot
 stops when the interlock, the heartbeats or the socket go, refused messages change nothing,
-and ``state``/``welcome`` carry PROTOCOL.md's fields."""
+and ``state``/``welcome`` carry docs/protocol.md's fields."""
 
 from __future__ import annotations
 
@@ -90,7 +90,7 @@ class Page:
         return dict(zip(state["joints"]["names"], state["joints"][field], strict=True))
 
     def brakes_to_rest(self) -> bool:
-        """A braking stop (PROTOCOL.md "Stopping"): the targets are fixed at once; every
+        """A braking stop (docs/protocol.md "Stopping"): the targets are fixed at once; every
         current target moves on towards its target only (never back) until it is there, within
         2 s; then the robot holds (targets == current targets, within float rounding)."""
         targets = np.array(self.runtime.axes.snapshot().target)
@@ -349,7 +349,7 @@ def test_a_refused_message_changes_nothing(page: Page) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# the live speed scale (additive extension of PROTOCOL.md)
+# the live speed scale (additive extension of docs/protocol.md)
 
 
 def _speed(page: Page, joint: str, seconds: float) -> float:
@@ -361,7 +361,7 @@ def _speed(page: Page, joint: str, seconds: float) -> float:
 
 def test_speed_scale_slows_a_move_in_progress(page: Page) -> None:
     """Lowering the speed scale mid-move below a joint's speed brakes the robot to rest
-    (PROTOCOL.md "Stopping"); lowering it above the speeds slows All Zero's move without a
+    (docs/protocol.md "Stopping"); lowering it above the speeds slows All Zero's move without a
     stop; later moves go at the new fraction of their maximum speed; ``state.speed_scale``
     shows the new value under the configured maximum."""
     page.send("mode", mode="axes")

@@ -1,4 +1,5 @@
-"""Gesture geometry follows the seed's Definitions 3-5 (4.3.1) with DESIGN.md's conventions."""
+"""Gesture geometry follows the seed's Definitions 3-5 (4.3.1) with docs/architecture.md's
+conventions."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from mtrc.touch.protocol import GestureRecord
 
 
 def seed_orientation(vx: float, vy: float) -> float:
-    """DESIGN.md's formula, literally: sign(v_x) * arccos(-v_y / |v|), sign(0) = +1."""
+    """docs/architecture.md's formula, literally: sign(v_x) * arccos(-v_y / |v|), sign(0) = +1."""
     sign = 1.0 if vx >= 0 else -1.0
     return sign * math.acos(-vy / math.hypot(vx, vy))
 

@@ -85,7 +85,7 @@ def with_(kind: str, **changes: Any) -> dict[str, Any]:
 
 
 def test_every_message_type_has_an_example() -> None:
-    """Every client message type of PROTOCOL.md is known and covered below."""
+    """Every client message type of docs/protocol.md is known and covered below."""
     assert set(VALID) == set(CLIENT_MESSAGE_TYPES)
 
 
@@ -150,7 +150,7 @@ def test_pointer_frames_round_trip(t: float, events: list[dict[str, Any]]) -> No
 def test_hello_round_trips(
     width: float, height: int, px_per_mm: float, dpr: float, client_id: str | None
 ) -> None:
-    """Any hello within PROTOCOL.md's bounds is accepted and round-trips."""
+    """Any hello within docs/protocol.md's bounds is accepted and round-trips."""
     obj = with_("hello", width=width, height=height, px_per_mm=px_per_mm, dpr=dpr)
     if client_id is not None:
         obj["client_id"] = client_id
@@ -234,7 +234,8 @@ def test_hello_round_trips(
     ],
 )
 def test_bounds_are_enforced_with_a_helpful_message(obj: Any, where: str, hint: str) -> None:
-    """A value outside PROTOCOL.md's bounds is refused with a sentence naming field and bound."""
+    """A value outside docs/protocol.md's bounds is refused with a sentence naming the field and
+    the bound."""
     error = refused(obj)
     assert error.code == "bad_message"
     assert error.detail.startswith(where + ": "), error.detail
@@ -397,7 +398,7 @@ def test_error_frame_from_an_mtrc_error() -> None:
 
 
 def test_server_messages_serialise() -> None:
-    """welcome and state serialise to the JSON shapes of PROTOCOL.md."""
+    """welcome and state serialise to the JSON shapes of docs/protocol.md."""
     welcome = Welcome(
         role="observer",
         joints=[
