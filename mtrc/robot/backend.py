@@ -1,5 +1,6 @@
-"""The ``RobotBackend`` protocol: everything that moves joints (the simulated robot, the ROS 1,
-ROS 2, FRI and CAN bridges) looks like this to the Runtime.
+"""The ``RobotBackend`` protocol: everything that moves joints (the simulated robot, the physics
+backend, the ROS 1, ROS 2, FRI and CAN bridges) looks like this to the Runtime. Their shared
+plumbing is ``mtrc.robot.backend_base.BackendBase``.
 
 Threading contract: the Runtime calls ``connect``, ``send``, ``poll`` and ``close`` from its one
 event loop (or, in replay, from the replay loop), never concurrently. ``send`` and ``poll`` must
@@ -60,6 +61,13 @@ class RobotBackend(Protocol):
     @property
     def last_stamp(self) -> float | None:
         """The ``stamp`` of the newest sample returned by ``poll`` [s], ``None`` before any."""
+        ...
+
+    @property
+    def problem(self) -> str | None:
+        """What keeps it from following its commands or reporting joint states, as a sentence
+        for a person (a middleware that does not answer, a physics that diverged); None while
+        all is well. ``state.robot_detail`` shows it while the robot is not ``ok``."""
         ...
 
     def connect(self) -> None:

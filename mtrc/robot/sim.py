@@ -38,9 +38,10 @@ import numpy as np
 import numpy.typing as npt
 
 from mtrc.clock import Clock
-from mtrc.errors import ConfigError, RefusedError, UnknownJointError
-from mtrc.robot.axes import AxisSpec, NonFiniteValueError
+from mtrc.errors import ConfigError
+from mtrc.robot.axes import AxisSpec
 from mtrc.robot.backend import JointSample
+from mtrc.robot.backend_base import BackendBase
 from mtrc.robot.tracking import follow
 
 __all__ = [
@@ -73,7 +74,7 @@ _STEP_EPS: Final = 1e-9
 """Steps due are ``floor(elapsed * rate + eps)``, so that e.g. 0.29 s at 100 Hz is 29 steps."""
 
 
-class SimulatedRobot:
+class SimulatedRobot(BackendBase):
     """A simulated arm and hand, as a ``RobotBackend``.
 
     Args:
@@ -108,18 +109,12 @@ class SimulatedRobot:
         max_steps_per_poll: int = DEFAULT_MAX_STEPS_PER_POLL,
         lag_s: float = DEFAULT_LAG_S,
     ) -> None:
-        if not specs:
-            raise ConfigError("a SimulatedRobot needs at least one joint")
+        super().__init__(name, specs)
         if not (math.isfinite(rate_hz) and rate_hz > 0.0):
             raise ConfigError(f"the simulation rate must be > 0 Hz, not {rate_hz}")
         if max_steps_per_poll < 1:
             raise ConfigError(f"max_steps_per_poll must be >= 1, not {max_steps_per_poll}")
-        self._specs = tuple(specs)
-        self._joints = tuple(s.name for s in self._specs)
         self._index = {n: i for i, n in enumerate(self._joints)}
-        if len(self._index) != len(self._joints):
-            raise ConfigError("joint names must be unique", joints=self._joints)
-        self._name = name
         self._clock = clock
         self._rate_hz = float(rate_hz)
         self._dt = 1.0 / self._rate_hz
@@ -146,26 +141,15 @@ class SimulatedRobot:
         self._connected = False
         self._t0 = 0.0
         self._steps = 0
-        self._last_stamp: float | None = None
         self.skipped_steps = 0
         """Steps skipped (robot held still) because a poll was due more than the cap."""
 
     # ---- RobotBackend ----------------------------------------------------------------------
 
     @property
-    def name(self) -> str:
-        """The backend's name."""
-        return self._name
-
-    @property
-    def joints(self) -> tuple[str, ...]:
-        """The simulated joints, in ``specs`` order."""
-        return self._joints
-
-    @property
-    def last_stamp(self) -> float | None:
-        """Stamp of the newest sample returned by ``poll`` [s], ``None`` before any."""
-        return self._last_stamp
+    def connected(self) -> bool:
+        """Whether the simulation runs (``connect`` called, ``close`` not since)."""
+        return self._connected
 
     def connect(self) -> None:
         """Start (or resume) the simulation at ``clock.now()``; idempotent."""
@@ -186,20 +170,8 @@ class SimulatedRobot:
         """Command positions [rad] (clipped into the limits). Atomic: an unknown joint
         (``UnknownJointError``) or a non-finite value (``NonFiniteValueError``) changes nothing.
         """
-        self._require_connected()
-        updates: list[tuple[int, float]] = []
-        for joint, value in commands.items():
-            i = self._lookup(joint)
-            v = float(value)
-            if not math.isfinite(v):
-                raise NonFiniteValueError(
-                    f"command {v} for joint {joint!r} is not a finite number [rad]",
-                    joint=joint,
-                    value=v,
-                )
-            updates.append((i, v))
-        for i, v in updates:
-            self._cmd[i] = min(max(v, self._lower[i]), self._upper[i])
+        for joint, value in self._checked(commands).items():
+            self._cmd[self._index[joint]] = value
 
     def poll(self, now: float) -> list[JointSample]:
         """Simulate up to ``now`` [s] in whole steps; return one sample per step, oldest first.
@@ -220,8 +192,7 @@ class SimulatedRobot:
             self._integrate()
             self._steps += 1
             samples.append(self._sample(self._t0 + self._steps / self._rate_hz))
-        self._last_stamp = samples[-1].stamp
-        return samples
+        return self._received(samples)
 
     # ---- inspection (tests, viewer) --------------------------------------------------------
 
@@ -263,22 +234,9 @@ class SimulatedRobot:
 
     # ---- helpers ---------------------------------------------------------------------------
 
-    def _require_connected(self) -> None:
-        if not self._connected:
-            raise RefusedError(
-                f"backend {self._name!r} is not connected; call connect() first",
-                backend=self._name,
-            )
-
     def _lookup(self, joint: str) -> int:
-        i = self._index.get(joint)
-        if i is None:
-            raise UnknownJointError(
-                f"backend {self._name!r} does not drive joint {joint!r}",
-                joint=joint,
-                known=self._joints,
-            )
-        return i
+        """The index of ``joint``; ``UnknownJointError`` for one it does not simulate."""
+        return self._index[self._joint_spec(joint).name]
 
     def _per_joint(
         self, value: Mapping[str, float] | float | None, defaults: Mapping[str, float], what: str

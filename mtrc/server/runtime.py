@@ -93,7 +93,7 @@ from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.motion_limits import motion_limits
 from mtrc.names import ARM_JOINTS
 from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
-from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
+from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale, sample_age
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.robot.sim import SimulatedRobot
@@ -132,6 +132,7 @@ __all__ = [
     "create_backends",
     "default_synergy_directory",
     "physics_robot",
+    "robot_detail",
     "simulated_robot",
 ]
 
@@ -281,11 +282,33 @@ def load_synergies(
         return {}, f"{NO_SYNERGY_DATA} ({error.detail})"
 
 
-def _problem(backend: RobotBackend) -> str | None:
-    """A bridge's connection problem in words (its ``problem``), None while all is well (and
-    for backends without one, such as the simulated robot)."""
-    problem = getattr(backend, "problem", None)
-    return problem if isinstance(problem, str) and problem else None
+def robot_detail(
+    status: str, backends: Sequence[RobotBackend], now: float, init_samples: int
+) -> str | None:
+    """``state.robot_detail``: None while ``status`` is ``ok``; else a sentence naming each
+    backend without fresh joint states at ``now`` [s] or with a ``problem``, and what it
+    reports, e.g. ``"ros1:arm: no joint states for 1.2 s (the ROS master does not answer)"``."""
+    if status == "ok":
+        return None
+    parts = []
+    for backend in backends:
+        age = sample_age(backend, now)
+        if age <= STALE_AFTER_S and backend.problem is None:
+            continue
+        if backend.last_stamp is None:
+            what = "no joint states yet"
+        elif age > STALE_AFTER_S:
+            what = f"no joint states for {age:.1f} s"
+        else:
+            what = "joint states arrive"
+        if backend.problem is not None:
+            what += f" ({backend.problem})"
+        parts.append(f"{backend.name}: {what}")
+    if parts:
+        return "; ".join(parts)
+    if status == "initializing":
+        return f"collecting the first {init_samples} joint states of every joint"
+    return f"joint states are back: collecting {init_samples} fresh ones"
 
 
 # --------------------------------------------------------------------------------------------
@@ -482,7 +505,7 @@ class Runtime:
                     "%s: no joint states for %.0f ms: the robot is lost and stopped%s",
                     backend.name,
                     STALE_AFTER_S * 1000.0,
-                    f" ({problem})" if (problem := _problem(backend)) else "",
+                    f" ({backend.problem})" if backend.problem else "",
                 )
                 self._halt_controls()
                 self.axes.lose_robot(backend.joints)
@@ -787,7 +810,8 @@ class Runtime:
         return self._fingertips.records()
 
     def state(self) -> dict[str, Any]:
-        """docs/protocol.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
+        """docs/protocol.md's ``state`` fields but ``role``, ``ack_t`` and ``recording`` (JSON-safe:
+        no NaN; ``robot_detail`` from ``robot_detail``), and
         the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
         ceiling (fractions of the axes' maximum speeds); ``notice``: ``{n, detail}``, the
         latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
@@ -797,6 +821,9 @@ class Runtime:
             "type": "state",
             "t": self.clock.now() * 1000.0,
             "robot": snap.status,
+            "robot_detail": robot_detail(
+                snap.status, self.backends, self.clock.now(), self.settings.axes.init_samples
+            ),
             "initialized": snap.initialized,
             "interlock": snap.interlock,
             "mode": self._mode,

@@ -510,6 +510,8 @@ class State(_ServerModel):
     t: float
     """Server time [ms], monotonic, increasing."""
     robot: Literal["initializing", "ok", "lost"]
+    robot_detail: str | None = None
+    """While ``robot`` is not ``ok``: what each backend lacks or reports, as a sentence."""
     ack_t: float | None
     """The ``t`` of the last heartbeat from this client [ms]."""
     initialized: bool

@@ -17,6 +17,7 @@ class Loopback:
         self.name = "loopback"
         self.joints = ("FFJ3",)
         self.last_stamp: float | None = None
+        self.problem: str | None = None
         self._pending: dict[str, float] = {}
 
     def connect(self) -> None:
@@ -38,7 +39,8 @@ class Loopback:
 
 
 def test_a_minimal_bridge_satisfies_the_protocol() -> None:
-    """Anything with name, joints, last_stamp, connect, close, send and poll is a backend."""
+    """Anything with name, joints, last_stamp, problem, connect, close, send and poll is a
+    backend."""
     backend: RobotBackend = Loopback()
     assert isinstance(backend, RobotBackend)
     backend.send({"FFJ3": 0.4})

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -537,6 +538,7 @@ class Silenceable:
         self.name = inner.name
         self.joints = inner.joints
         self.last_stamp: float | None = None
+        self.problem: str | None = None
         self.connect, self.close, self.send = inner.connect, inner.close, inner.send
 
     def poll(self, now: float) -> list[JointSample]:
@@ -553,7 +555,9 @@ def test_a_backend_that_falls_silent_makes_the_robot_lost_once_and_then_starts_a
 ) -> None:
     """A backend that has not sent yet keeps the robot initializing (not lost); when its
     samples stop for more than 200 ms the robot is lost, once per silence (its joints stop,
-    targets are refused); when they return, 20 fresh samples make it ok again."""
+    targets are refused); when they return, 20 fresh samples make it ok again. Meanwhile
+    ``state.robot_detail`` says in words what is missing, with the problem the backend
+    reports."""
     clock = VirtualClock()
     specs = axis_specs(model)
     home = dict(zip(ALL_JOINTS, model.home().tolist(), strict=True))
@@ -582,19 +586,26 @@ def test_a_backend_that_falls_silent_makes_the_robot_lost_once_and_then_starts_a
 
     runtime.start()
     assert run(1.0) == "initializing" and losses == []
+    assert runtime.state()["robot_detail"] == "sim: no joint states yet"
     hand.silent = False
     assert run(0.3) == "ok"
-    hand.silent = True
+    assert runtime.state()["robot_detail"] is None
+    hand.silent, hand.problem = True, "the hand's bus does not answer"
     assert run(1.0) == "lost"
     assert losses == [hand.joints]
+    assert re.fullmatch(
+        r"sim: no joint states for 1\.[01] s \(the hand's bus does not answer\)",
+        str(runtime.state()["robot_detail"]),
+    )
     now = clock.now()
     runtime.handle(parse_client_message('{"type":"interlock","t":0,"engaged":true}'), now)
     with pytest.raises(RefusedError, match="stopped arriving"):
         runtime.handle(
             parse_client_message('{"type":"axis","t":0,"joint":"FFJ3","velocity":0.5}'), now
         )
-    hand.silent = False
+    hand.silent, hand.problem = False, None
     assert run(0.1) == "lost"  # 10 of 20 fresh samples
+    assert runtime.state()["robot_detail"] == "joint states are back: collecting 20 fresh ones"
     assert run(0.2) == "ok" and losses == [hand.joints]
     runtime.close()
 

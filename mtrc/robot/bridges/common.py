@@ -13,7 +13,7 @@ import importlib
 import logging
 import math
 import threading
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from collections import deque
 from collections.abc import Mapping, Sequence
 from types import ModuleType
@@ -21,9 +21,10 @@ from typing import Final
 
 from mtrc.bridge_settings import NamedBridgeSettings
 from mtrc.clock import Clock
-from mtrc.errors import ConfigError, MtrcError, RefusedError, UnknownJointError
-from mtrc.robot.axes import AxisSpec, NonFiniteValueError
+from mtrc.errors import ConfigError, MtrcError
+from mtrc.robot.axes import AxisSpec
 from mtrc.robot.backend import JointSample
+from mtrc.robot.backend_base import BackendBase
 
 __all__ = [
     "BRIDGES_EXTRA",
@@ -156,7 +157,7 @@ class SampleInbox:
             self._queue.clear()
 
 
-class BridgeBase(ABC):
+class BridgeBase(BackendBase):
     """A ``RobotBackend`` for joints ``specs``; subclasses talk to the middleware.
 
     Hooks: ``_open()`` (connect; raise ``MtrcError``), ``_shutdown()`` (release everything),
@@ -166,37 +167,12 @@ class BridgeBase(ABC):
     """
 
     def __init__(self, name: str, specs: Sequence[AxisSpec], clock: Clock) -> None:
-        if not specs:
-            raise ConfigError(f"backend {name!r} needs at least one joint")
-        self._name = name
-        self._specs = tuple(specs)
-        self._joints = tuple(s.name for s in self._specs)
-        self._spec = {s.name: s for s in self._specs}
-        if len(self._spec) != len(self._joints):
-            raise ConfigError("joint names must be unique", joints=self._joints)
+        super().__init__(name, specs)
         self._clock = clock
         self._inbox = SampleInbox(clock)
         self._connected = False
-        self._last_stamp: float | None = None
-        self.problem: str | None = None
-        """The last connection problem in words (None while all is well), for status and logs."""
 
     # ---- RobotBackend ----------------------------------------------------------------------
-
-    @property
-    def name(self) -> str:
-        """The backend's name, e.g. ``"ros1"``."""
-        return self._name
-
-    @property
-    def joints(self) -> tuple[str, ...]:
-        """The joints it drives and measures, in ``specs`` order."""
-        return self._joints
-
-    @property
-    def last_stamp(self) -> float | None:
-        """The stamp of the newest sample ``poll`` returned [s], None before any."""
-        return self._last_stamp
 
     @property
     def connected(self) -> bool:
@@ -221,34 +197,14 @@ class BridgeBase(ABC):
     def send(self, commands: Mapping[str, float]) -> None:
         """Command positions [rad], clipped into the limits. Atomic: an unknown joint or a
         non-finite value raises and sends nothing. Never blocks."""
-        self._require_connected()
-        clipped: dict[str, float] = {}
-        for joint, value in commands.items():
-            spec = self._spec.get(joint)
-            if spec is None:
-                raise UnknownJointError(
-                    f"backend {self._name!r} does not drive joint {joint!r}",
-                    joint=joint,
-                    known=self._joints,
-                )
-            v = float(value)
-            if not math.isfinite(v):
-                raise NonFiniteValueError(
-                    f"command {v} for joint {joint!r} is not a finite number [rad]",
-                    joint=joint,
-                    value=v,
-                )
-            clipped[joint] = min(max(v, spec.lower), spec.upper)
+        clipped = self._checked(commands)
         if clipped:
             self._submit(clipped)
 
     def poll(self, now: float) -> list[JointSample]:
         """The samples received since the last poll, oldest first; never blocks."""
         self._require_connected()
-        samples = self._collect(now)
-        if samples:
-            self._last_stamp = samples[-1].stamp
-        return samples
+        return self._received(self._collect(now))
 
     # ---- hooks -----------------------------------------------------------------------------
 
@@ -268,16 +224,9 @@ class BridgeBase(ABC):
 
     def _report(self, problem: str | None) -> None:
         """Set ``problem`` and log changes (from any thread)."""
-        if problem != self.problem:
+        if problem != self._problem:
             if problem is None:
                 _log.info("%s: connection restored", self._name)
             else:
                 _log.warning("%s: %s", self._name, problem)
-        self.problem = problem
-
-    def _require_connected(self) -> None:
-        if not self._connected:
-            raise RefusedError(
-                f"backend {self._name!r} is not connected; call connect() first",
-                backend=self._name,
-            )
+        self._problem = problem
