@@ -39,9 +39,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any, Final
 
 from mtrc.clock import Clock
-from mtrc.errors import ConfigError, RefusedError, UnknownJointError
-from mtrc.robot.axes import AxisSpec, NonFiniteValueError
+from mtrc.errors import ConfigError
+from mtrc.robot.axes import AxisSpec
 from mtrc.robot.backend import JointSample
+from mtrc.robot.backend_base import BackendBase
 from mtrc.robot.physics.model import TIMESTEP_S, build_model
 from mtrc.robot.physics.world import ObjectPose, PhysicsWorld
 from mtrc.scene_settings import SceneSettings
@@ -56,7 +57,7 @@ _STEP_EPS: Final = 1e-9
 _RESET: Final = "reset"
 
 
-class MujocoRobot:
+class MujocoRobot(BackendBase):
     """The physics backend (module docstring).
 
     Args:
@@ -82,17 +83,12 @@ class MujocoRobot:
         wait: bool = False,
         name: str = "mujoco",
     ) -> None:
-        if not specs:
-            raise ConfigError("the mujoco backend needs at least one joint")
+        super().__init__(name, specs)
         steps = 1.0 / (rate_hz * timestep)
         if not (math.isfinite(steps) and steps >= 1.0 and abs(steps - round(steps)) < 1e-9):
             raise ConfigError(
                 f"a sample period of 1/{rate_hz:g} s is no whole number of {timestep:g} s steps"
             )
-        self._specs = tuple(specs)
-        self._joints = tuple(s.name for s in self._specs)
-        self._limits = {s.name: (s.lower, s.upper) for s in self._specs}
-        self._name = name
         self._clock = clock
         self._rate_hz = float(rate_hz)
         self.steps_per_sample = round(steps)
@@ -113,24 +109,13 @@ class MujocoRobot:
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
         self._started = False
-        self._last_stamp: float | None = None
 
     # ---- RobotBackend ----------------------------------------------------------------------
 
     @property
-    def name(self) -> str:
-        """The backend's name."""
-        return self._name
-
-    @property
-    def joints(self) -> tuple[str, ...]:
-        """The joints it drives, in ``specs`` order."""
-        return self._joints
-
-    @property
-    def last_stamp(self) -> float | None:
-        """Stamp of the newest sample returned by ``poll`` [s], ``None`` before any."""
-        return self._last_stamp
+    def connected(self) -> bool:
+        """Whether the physics thread runs (``connect`` called, ``close`` not since)."""
+        return self._thread is not None
 
     @property
     def problem(self) -> str | None:
@@ -164,24 +149,7 @@ class MujocoRobot:
     def send(self, commands: Mapping[str, float]) -> None:
         """Command positions [rad] (clipped into the limits), from the next due sample on.
         Atomic: an unknown joint or a non-finite value changes nothing."""
-        self._require_connected()
-        clipped: dict[str, float] = {}
-        for joint, value in commands.items():
-            limits = self._limits.get(joint)
-            if limits is None:
-                raise UnknownJointError(
-                    f"backend {self._name!r} does not drive joint {joint!r}",
-                    joint=joint,
-                    known=self._joints,
-                )
-            v = float(value)
-            if not math.isfinite(v):
-                raise NonFiniteValueError(
-                    f"command {v} for joint {joint!r} is not a finite number [rad]",
-                    joint=joint,
-                    value=v,
-                )
-            clipped[joint] = min(max(v, limits[0]), limits[1])
+        clipped = self._checked(commands)
         with self._cond:
             self._events.append((self._goal, clipped))
 
@@ -199,9 +167,7 @@ class MujocoRobot:
             while self._wait and self._done < self._goal and self._failure is None:
                 self._cond.wait()
             samples, self._outbox = self._outbox, []
-        if samples:
-            self._last_stamp = samples[-1].stamp
-        return samples
+        return self._received(samples)
 
     # ---- the scene -------------------------------------------------------------------------
 
@@ -313,13 +279,6 @@ class MujocoRobot:
         if fallen != self._fallen:
             self._fallen = fallen
             self._notice = _fallen_sentence(sorted(fallen))
-
-    def _require_connected(self) -> None:
-        if self._thread is None:
-            raise RefusedError(
-                f"backend {self._name!r} is not connected; call connect() first",
-                backend=self._name,
-            )
 
 
 def _fallen_sentence(names: list[str]) -> str | None:
