@@ -153,12 +153,14 @@ def _ik(args: argparse.Namespace) -> int:
 
 
 def _add_serve(verbs: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from mtrc.config import BACKENDS
+
     serve = verbs.add_parser("serve", help="start the server with a simulated or real robot")
     serve.add_argument("--host", help="interface to listen on (default 0.0.0.0)")
     serve.add_argument("--port", type=int, help="port of the page and websocket (default 8000)")
     serve.add_argument("--token", help="pairing token (default: a fresh random one)")
     serve.add_argument("--config", type=Path, help="TOML settings file")
-    serve.add_argument("--backend", choices=["sim", "mujoco", "ros1", "ros2", "fri", "can"])
+    serve.add_argument("--backend", choices=BACKENDS)
     serve.add_argument("--viewer-port", type=int, help="viser's loopback port (default 8080)")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the 3D view")
     serve.add_argument("--record", type=Path, help="directory for session logs (default logs/)")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal, get_args
 from urllib.parse import urlsplit
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -22,6 +22,8 @@ from pydantic_settings import (
 )
 
 from mtrc.bridge_settings import (
+    BRIDGE_SETTINGS,
+    BridgeSettings,
     CanBridgeSettings,
     FriBridgeSettings,
     Ros1BridgeSettings,
@@ -31,6 +33,13 @@ from mtrc.errors import ConfigError
 from mtrc.scene_settings import SceneSettings
 
 BackendName = Literal["sim", "mujoco", "ros1", "ros2", "fri", "can"]
+"""The one table of robot backend names: ``robot.backend``, ``--backend`` and the backend
+registry take theirs from here. A bridge's name also keys its section (``BRIDGE_SETTINGS``, a
+``Settings`` field of that name) and its class (``mtrc.robot.bridges.registry``); ``sim`` and
+``mujoco`` are built by the Runtime."""
+
+BACKENDS: Final[tuple[str, ...]] = get_args(BackendName)
+"""Every backend name, in ``BackendName`` order."""
 
 SEED_SAFE_BOX: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
     (-0.2, 0.4),
@@ -209,6 +218,14 @@ class Settings(BaseSettings):
     fri: FriBridgeSettings = FriBridgeSettings()
     can: CanBridgeSettings = CanBridgeSettings()
     scene: SceneSettings = SceneSettings()
+
+    def bridge_section(self, name: str) -> BridgeSettings | None:
+        """The section of the bridge backend ``name`` (``self.ros1`` for ``"ros1"``), None for
+        a backend without one (``sim``, ``mujoco``)."""
+        if name not in BRIDGE_SETTINGS:
+            return None
+        section: BridgeSettings = getattr(self, name)
+        return section
 
     @classmethod
     def settings_customise_sources(

@@ -74,7 +74,6 @@ from pathlib import Path
 from typing import Any, Final
 
 import mtrc
-from mtrc.bridge_settings import BridgeSettings
 from mtrc.clock import Clock, VirtualClock
 from mtrc.config import Settings
 from mtrc.control.arm import CartesianArm, IKJob, RobotState
@@ -92,7 +91,7 @@ from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.motion_limits import motion_limits
 from mtrc.names import ARM_JOINTS
-from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
+from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec, Group
 from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale, sample_age
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.physics.backend import MujocoRobot
@@ -234,25 +233,19 @@ def create_backends(settings: Settings, model: RobotModel, clock: Clock) -> list
         ConfigError: a bridge's section or the joints it was given do not suit it (e.g. the
             hand on ``fri``).
     """
-    plan = group_backends(settings.robot.backend_for)
-    sections: dict[str, BridgeSettings] = {
-        "ros1": settings.ros1,
-        "ros2": settings.ros2,
-        "fri": settings.fri,
-        "can": settings.can,
+    built_here: dict[str, Callable[[tuple[Group, ...]], RobotBackend]] = {
+        "sim": lambda groups: simulated_robot(model, clock, groups=groups),
+        "mujoco": lambda groups: physics_robot(settings, model, clock, groups=groups),
     }
     specs = axis_specs(model)
     backends: list[RobotBackend] = []
-    for name, groups in plan.items():
-        if name == "sim":
-            backends.append(simulated_robot(model, clock, groups=groups))
-            continue
-        if name == "mujoco":
-            backends.append(physics_robot(settings, model, clock, groups=groups))
+    for name, groups in group_backends(settings.robot.backend_for).items():
+        if name in built_here:
+            backends.append(built_here[name](groups))
             continue
         mine = [spec for spec in specs if spec.group in groups]
-        bridge = create_backend(name, mine, sections.get(name), clock)
-        assert bridge is not None, "only sim has no bridge"
+        bridge = create_backend(name, mine, settings.bridge_section(name), clock)
+        assert bridge is not None, f"{name} has a bridge"
         backends.append(bridge)
     return backends
 

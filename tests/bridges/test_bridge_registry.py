@@ -15,13 +15,20 @@ from mtrc.bridge_settings import (
     Ros1BridgeSettings,
     Ros2BridgeSettings,
 )
+from mtrc.cli import build_parser
 from mtrc.clock import MonotonicClock
+from mtrc.config import load_settings
 from mtrc.errors import ConfigError, MtrcError
 from mtrc.robot.axes import AxisSpec
 from mtrc.robot.backend import RobotBackend
 from mtrc.robot.bridges.can import EXAMPLE_DBC
 from mtrc.robot.bridges.common import BridgeUnavailableError, UnknownBackendError
-from mtrc.robot.bridges.registry import BACKENDS, create_backend, group_backends
+from mtrc.robot.bridges.registry import (
+    BACKENDS,
+    BUILT_BY_RUNTIME,
+    create_backend,
+    group_backends,
+)
 
 CLOCK = MonotonicClock()
 
@@ -39,6 +46,20 @@ def test_an_unknown_backend_name_gives_one_line_listing_the_choices() -> None:
     assert isinstance(info.value, ConfigError)
     text = one_line(info.value)
     assert "'ros3'" in text and all(name in text for name in BACKENDS)
+
+
+def test_every_name_of_the_backend_table_is_taken_everywhere() -> None:
+    """`mtrc serve --backend NAME` and ``robot.backend`` take every name of the one table; a
+    name is either built by the Runtime (sim, mujoco) or a bridge with a settings section of
+    its own."""
+    parser = build_parser()
+    for name in BACKENDS:
+        assert parser.parse_args(["serve", "--backend", name]).backend == name
+        settings = load_settings(**{"robot.backend": name})
+        assert settings.robot.backend == name
+        section = settings.bridge_section(name)
+        assert (section is None) == (name in BUILT_BY_RUNTIME), name
+    assert BUILT_BY_RUNTIME == ("sim", "mujoco")
 
 
 def test_sim_is_left_to_the_composition_root() -> None:

@@ -22,6 +22,7 @@ from typing import Final
 
 from mtrc.bridge_settings import BRIDGE_SETTINGS, BridgeSettings
 from mtrc.clock import Clock
+from mtrc.config import BACKENDS
 from mtrc.errors import ConfigError
 from mtrc.robot.axes import GROUPS, AxisSpec, Group
 from mtrc.robot.backend import RobotBackend
@@ -29,15 +30,16 @@ from mtrc.robot.bridges.common import UnknownBackendError
 
 __all__ = ["BACKENDS", "create_backend", "group_backends"]
 
-BACKENDS: Final = ("sim", "mujoco", "ros1", "ros2", "fri", "can")
-"""Every backend name ``--backend`` and ``robot.backend`` accept."""
-
 _CLASSES: Final = {
     "ros1": ("mtrc.robot.bridges.ros1", "Ros1Bridge"),
     "ros2": ("mtrc.robot.bridges.ros2", "Ros2Bridge"),
     "fri": ("mtrc.robot.bridges.fri", "FriBridge"),
     "can": ("mtrc.robot.bridges.can", "CanBridge"),
 }
+"""Each bridge backend's module and class, imported when first asked for."""
+
+BUILT_BY_RUNTIME: Final = tuple(name for name in BACKENDS if name not in _CLASSES)
+"""The backends without a bridge (``sim``, ``mujoco``): the composition root builds them."""
 
 
 def create_backend(
@@ -62,7 +64,7 @@ def create_backend(
         BridgeUnavailableError: the bridge's middleware is not installed.
         ConfigError: the section is of the wrong kind or the joints do not suit the bridge.
     """
-    if name in ("sim", "mujoco"):
+    if name in BUILT_BY_RUNTIME:
         return None
     entry = _CLASSES.get(name)
     if entry is None:
