@@ -6,6 +6,7 @@ the bridges importing a bridge except the backend registry."""
 from __future__ import annotations
 
 import ast
+import graphlib
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -77,3 +78,24 @@ def test_importing_touch_loads_no_robot_control_kinematics_or_server_code() -> N
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
     )
     assert out.stdout.strip() == "[]"
+
+
+def test_no_two_modules_import_each_other() -> None:
+    """The modules' imports (lazy ones included; package ``__init__`` files aside) form no
+    loop, such as the one ``bench/pipeline.py`` and ``bench/pipeline_load.py`` once hid in
+    function bodies."""
+    paths = {_module_name(path): path for path in PACKAGE.rglob("*.py")}
+    modules = {name for name, path in paths.items() if path.name != "__init__.py"}
+    graph: dict[str, set[str]] = {}
+    for module in modules:
+        graph[module] = set()
+        for imported in _imports(paths[module]):
+            name = imported
+            while name and name not in modules:
+                name = name.rpartition(".")[0]
+            if name and name != module:
+                graph[module].add(name)
+    try:
+        graphlib.TopologicalSorter(graph).prepare()
+    except graphlib.CycleError as error:
+        raise AssertionError(f"an import loop: {' -> '.join(error.args[1])}") from None

@@ -111,12 +111,6 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def spread(values: Sequence[float], keys: Sequence[str] = ("p50", "p99", "max")) -> dict[str, Any]:
-    """Some of ``report.time_stats``'s figures of ``values`` (None for none)."""
-    stats = report.time_stats(values)
-    return {key: stats[key] for key in keys}
-
-
 def goal_check(bench: str, record: report.Result) -> dict[str, Any]:
     """The goals of ``bench`` and whether ``record`` met each (None: not measured)."""
     goals = GOALS.get(bench, {})
@@ -448,15 +442,15 @@ class _Pipeline:
             "n": n,
             "success_rate": (n - len(run.failures)) / n if n else 0.0,
             "time_ms": report.time_stats(run.frame_ms),
-            "cpu_ms": spread(run.cpu_ms),
-            "handle_ms": spread(run.handle_ms),
-            "update_ms": spread(run.update_ms),
+            "cpu_ms": report.spread(run.cpu_ms),
+            "handle_ms": report.spread(run.handle_ms),
+            "update_ms": report.spread(run.update_ms),
             "updates": len(run.update_ms),
             "target_changes": changes,
-            "loop_lag_ms": spread(lags),
+            "loop_lag_ms": report.spread(lags),
             "ik_answers_per_s": len(answers) / seconds if seconds > 0 else 0.0,
-            "goal_to_command_ms": spread(goal_to_command or []),
-            "ik_solve_ms": spread(solve_ms, ("p50", "p99")),
+            "goal_to_command_ms": report.spread(goal_to_command or []),
+            "ik_solve_ms": report.spread(solve_ms, ("p50", "p99")),
             "rate_hz": (n - 1) / seconds if seconds > 0 else 0.0,
             "wall_s": round(seconds, 3),
         }

@@ -322,8 +322,6 @@ def _result(
     lags: list[tuple[float, float]],
     wall_s: float,
 ) -> report.Result:
-    from mtrc.bench.pipeline import spread
-
     window = controller.end - controller.start
     in_window = [
         [t for t in me.states if controller.start <= t <= controller.end] for me in observers
@@ -344,10 +342,12 @@ def _result(
         "success_rate": max(0, n - failed) / n if n else 0.0,
         "time_ms": report.time_stats(end_to_end),
         "processed": len(records),
-        "server_ms": spread(server),
-        "update_ms": spread(updates),
+        "server_ms": report.spread(server),
+        "update_ms": report.spread(updates),
         "updates": len(updates),
-        "loop_lag_ms": spread([lag for t, lag in lags if controller.start <= t <= controller.end]),
+        "loop_lag_ms": report.spread(
+            [lag for t, lag in lags if controller.start <= t <= controller.end]
+        ),
         "observers": len(observers),
         "observer_state_hz": {
             "min": min(hz) if hz else None,

@@ -35,6 +35,12 @@ def time_stats(ms: Sequence[float]) -> dict[str, float | None]:
     }
 
 
+def spread(values: Sequence[float], keys: Sequence[str] = ("p50", "p99", "max")) -> dict[str, Any]:
+    """Some of ``time_stats``'s figures of ``values`` (None for none)."""
+    stats = time_stats(values)
+    return {key: stats[key] for key in keys}
+
+
 def result(
     bench: str,
     solver: str,
