@@ -399,37 +399,3 @@ class RelativeMapping:
             self.palm_z(current.z, new.center[1] - old.center[1]),
             self.palm_yaw(current.yaw, wrap_angle(new.orientation - old.orientation)),
         )
-
-
-# --- one-call forms --------------------------------------------------------------------------
-
-
-def absolute_amplitudes(gesture: Gesture, screen: Screen) -> Amplitudes:
-    """(alpha1, alpha2, alpha3) of a two-pointer gesture [CSS px] on ``screen`` (absolute)."""
-    return AbsoluteMapping.for_screen(screen).amplitudes(gesture)
-
-
-def absolute_palm(
-    gesture: Gesture, screen: Screen, box: Box = SEED_SAFE_BOX, yaw_range: Range = YAW_RANGE
-) -> PalmTarget:
-    """The palm target of a three-pointer gesture [CSS px] on ``screen`` (absolute)."""
-    return AbsoluteMapping.for_screen(screen, box, yaw_range).palm(gesture)
-
-
-def relative_amplitudes(
-    old: Gesture, new: Gesture, current: Amplitudes, screen: Screen
-) -> Amplitudes:
-    """``current`` amplitudes changed by a two-pointer gesture's change on ``screen``."""
-    return RelativeMapping.for_screen(screen).amplitudes(old, new, current)
-
-
-def relative_palm(
-    old: Gesture,
-    new: Gesture,
-    current: PalmTarget,
-    screen: Screen,
-    box: Box = SEED_SAFE_BOX,
-    yaw_range: Range = YAW_RANGE,
-) -> PalmTarget:
-    """``current`` palm target moved by a three-pointer gesture's change on ``screen``."""
-    return RelativeMapping.for_screen(screen, box, yaw_range).palm(old, new, current)

@@ -43,7 +43,7 @@ import logging
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Final, Literal, overload
+from typing import Final, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -65,7 +65,6 @@ __all__ = [
     "NotInitializedError",
     "Status",
     "TickResult",
-    "step_towards",
 ]
 
 _log = logging.getLogger(__name__)
@@ -251,39 +250,6 @@ Observer = Callable[[AxesSnapshot], None]
 
 # --------------------------------------------------------------------------------------------
 # The rate limiter
-
-
-@overload
-def step_towards(current: float, target: float, max_step: float) -> float: ...
-
-
-@overload
-def step_towards(
-    current: FloatArray, target: FloatArray, max_step: FloatArray | float
-) -> FloatArray: ...
-
-
-def step_towards(
-    current: float | FloatArray, target: float | FloatArray, max_step: float | FloatArray
-) -> float | FloatArray:
-    """Move ``current`` towards ``target`` by at most ``max_step`` (>= 0), elementwise.
-
-    The seed's formula (5.4.4): reach the target exactly when it is within ``max_step``, else
-    move by ``max_step`` in its direction. Never overshoots. Works on floats and numpy arrays.
-    """
-    if not (
-        isinstance(current, np.ndarray)
-        or isinstance(target, np.ndarray)
-        or isinstance(max_step, np.ndarray)
-    ):
-        c, t, m = float(current), float(target), float(max_step)
-        if abs(t - c) <= m:
-            return t
-        return min(c + m, t) if t > c else max(c - m, t)
-    ca = np.asarray(current, dtype=np.float64)
-    ta = np.asarray(target, dtype=np.float64)
-    moved = np.where(ta > ca, np.minimum(ca + max_step, ta), np.maximum(ca - max_step, ta))
-    return np.where(np.abs(ta - ca) <= max_step, ta, moved)
 
 
 # --------------------------------------------------------------------------------------------

@@ -153,11 +153,6 @@ class GestureParser:
         """The current gestures as replay-output records, in id order."""
         return [g.to_record() for g in self.gestures()]
 
-    def gesture_of(self, pointer_id: int) -> Gesture | None:
-        """The gesture a pointer that is down belongs to, or None."""
-        tracked = self._tracked.get(pointer_id)
-        return None if tracked is None else self._gestures[tracked.gesture_id]
-
     def next_unlock(self) -> float | None:
         """The earliest time a lock ends [s], or None if no gesture is locked."""
         return min(self._unlock_at.values(), default=None)

@@ -20,13 +20,9 @@ from mtrc.control.mapping import (
     PalmTarget,
     RelativeMap,
     Screen,
-    absolute_amplitudes,
-    absolute_palm,
     clip,
     home_palm,
     lm,
-    relative_amplitudes,
-    relative_palm,
     rm,
     wrap_angle,
 )
@@ -152,7 +148,7 @@ def test_absolute_amplitudes_on_the_seed_screen() -> None:
     assert m.alpha3(-math.pi / 2) == 50 and m.alpha3(math.pi / 2) == -50 and m.alpha3(0) == 0
     # a gesture: 750 px wide, centered, upright
     assert m.amplitudes(two(1024, 768, 750)) == pytest.approx((0, 0, 0), abs=1e-9)
-    assert absolute_amplitudes(two(512, 768, 1200), SEED_SCREEN) == pytest.approx((50, 50, 0))
+    assert m.amplitudes(two(512, 768, 1200)) == pytest.approx((50, 50, 0))
 
 
 def test_absolute_amplitudes_are_clipped_to_plus_minus_50() -> None:
@@ -193,8 +189,7 @@ def test_seed_example_gesture_moves_the_palm_by_the_definitions() -> None:
     g = gesture((400, 800), (440, 200), (520, 300))
     assert g.size == pytest.approx(502.2, abs=0.05)
     assert g.orientation == pytest.approx(0.1444, abs=5e-5)
-    palm = absolute_palm(g, SEED_SCREEN)
-    assert palm == AbsoluteMapping.for_screen(SEED_SCREEN).palm(g)
+    palm = AbsoluteMapping.for_screen(SEED_SCREEN).palm(g)
     assert palm.x == X_MIN  # c_x 453.3 < 512: clipped at the box's edge
     assert palm.z == pytest.approx(Z_MAX - (433.333 - 384) / 768 * (Z_MAX - Z_MIN), abs=1e-5)
     assert palm.y == pytest.approx(Y_MAX - (g.size - 300) / 900 * (Y_MAX - Y_MIN))
@@ -251,10 +246,8 @@ def test_relative_gesture_changes_move_amplitudes_and_palm() -> None:
     old, new = two(1000, 700, 500, 0.0), two(1240, 700, 620, 0.1)
     a = m.amplitudes(old, new, (0.0, 0.0, 0.0))
     assert a == pytest.approx((5.0, 10.0, 40 * 0.1 / math.pi))
-    assert relative_amplitudes(old, new, (0.0, 0.0, 0.0), SEED_SCREEN) == a
     old3, new3 = three(1000, 800, 600), three(1220, 700, 600)
     p = m.palm(old3, new3, PalmTarget(0.0, -1.0, 1.1))
-    assert relative_palm(old3, new3, PalmTarget(0.0, -1.0, 1.1), SEED_SCREEN) == p
     assert p.x == pytest.approx(0.06) and p.z == pytest.approx(1.112)
     assert p.y == pytest.approx(-1.0) and p.yaw == pytest.approx(0.0, abs=1e-12)
 

@@ -29,7 +29,6 @@ from mtrc.robot.axes import (
     NonFiniteValueError,
     NotControllableError,
     NotInitializedError,
-    step_towards,
 )
 
 RATE = 100.0
@@ -63,32 +62,6 @@ def current(manager: AxisManager) -> dict[str, float]:
 
 def target(manager: AxisManager) -> dict[str, float]:
     return manager.snapshot().as_dict("target")
-
-
-# ---- the rate limiter --------------------------------------------------------------------
-
-finite = st.floats(-10.0, 10.0, allow_nan=False)
-
-
-@settings(max_examples=200)
-@given(finite, finite, st.floats(0.0, 5.0))
-def test_step_towards_never_overshoots(c: float, t: float, m: float) -> None:
-    """One step moves at most max_step, towards the target, and lands on it when within reach."""
-    new = step_towards(c, t, m)
-    assert abs(new - c) <= m + 1e-12
-    assert min(c, t) <= new <= max(c, t)
-    if abs(t - c) <= m:
-        assert new == t
-
-
-def test_step_towards_works_on_arrays_like_on_floats() -> None:
-    """The array form gives the same answers as the scalar form, element by element."""
-    c = np.array([0.0, 1.0, -1.0, 0.5])
-    t = np.array([1.0, 0.0, -1.0, 0.52])
-    m = np.array([0.1, 0.3, 0.1, 0.05])
-    out = step_towards(c, t, m)
-    expected = [step_towards(float(a), float(b), float(s)) for a, b, s in zip(c, t, m, strict=True)]
-    assert out.tolist() == expected == [0.1, 0.7, -1.0, 0.52]
 
 
 # ---- initialisation ----------------------------------------------------------------------

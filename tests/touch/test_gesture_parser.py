@@ -279,8 +279,6 @@ def test_records_match_the_replay_output() -> None:
             "locked": True,
         }
     ]
-    assert p.gesture_of(4) is p.gestures()[0]
-    assert p.gesture_of(9) is None
 
 
 event_strategy = st.tuples(
