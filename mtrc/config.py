@@ -166,9 +166,6 @@ class ServerSettings(_Section):
     """Messages per second one connection may send on average [1/s]; a page sends about 120."""
     message_burst: int = Field(400, ge=1, le=100000)
     """Messages one connection may send at once above ``message_rate_hz``."""
-    flood_messages: int = Field(400, ge=1, le=100000)
-    """No longer used, accepted so that older config files still load: a connection is closed
-    for a flood (1008) when it sends more than twice ``message_rate_hz`` within one second."""
     public_url: str | None = None
     """The base URL printed in the banner and its QR code instead of this machine's interface
     addresses (docker, reverse proxies), e.g. ``http://lab-pc.local:8000``."""
@@ -257,11 +254,21 @@ def _nest(overrides: dict[str, Any]) -> dict[str, Any]:
     return nested
 
 
+REMOVED_KEYS: Final[dict[str, str]] = {
+    "server.flood_messages": "delete it (it was never read: a connection is closed as a flood, "
+    "1008, when it sends more than twice server.message_rate_hz within one second)",
+}
+"""Keys that older config files may still carry, and what to do instead."""
+
+
 def _describe(error: ValidationError) -> str:
-    """One line per invalid key: ``key: problem (got value)``."""
+    """One line per invalid key: ``key: problem (got value)``; a removed key says why."""
     lines = []
     for item in error.errors():
         key = ".".join(str(part) for part in item["loc"])
+        if item["type"] == "extra_forbidden" and key in REMOVED_KEYS:
+            lines.append(f"{key} is no longer a setting; {REMOVED_KEYS[key]}")
+            continue
         got = f" (got {item['input']!r})" if item["type"] != "missing" else ""
         lines.append(f"{key}: {item['msg']}{got}")
     return "; ".join(lines)

@@ -62,6 +62,10 @@ def test_environment_beats_file_and_overrides_beat_environment(
         ("[arm]\nsafe_box = [[0.4, -0.2], [-1.2, -0.8], [1.05, 1.17]]\n", "lower < upper"),
         ("[gesture]\nsettle = 1.0\n", "gesture.settle"),
         ("[nonsense]\nx = 1\n", "nonsense"),
+        (
+            "[server]\nflood_messages = 400\n",
+            "server.flood_messages is no longer a setting; delete it",
+        ),
     ],
 )
 def test_bad_values_name_the_key(tmp_path: Path, text: str, message: str) -> None:

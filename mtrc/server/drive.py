@@ -4,10 +4,14 @@
 The task calls ``runtime.poll(now)`` and then waits until the first of: ``runtime.next_due()``
 (the next 100 Hz tick or the end of a settle lock) and an IK answer
 arriving (``runtime.answer_signal()`` turning readable, watched with ``loop.add_reader``), so
-that an accepted answer reaches the AxisManager at once rather than at the next tick. After a
-stall of the loop it lets the frames that arrived meanwhile in before it polls (a heartbeat that
-reached the socket in time counts). It never blocks the loop: the wait is an ``await``, and a
-poll that raises is logged (``RepeatedFailure``) and tried again at the next due time.
+that an accepted answer reaches the AxisManager at once rather than at the next tick. It never
+blocks the loop: the wait is an ``await``, and a poll that raises is logged
+(``RepeatedFailure``) and tried again at the next due time.
+
+After a stall of the loop, the order in which this task and the sockets' frames then run does
+not matter to the heartbeat watchdog: every frame is handled after a poll up to its own handling
+time (``Hub._handle``), so a heartbeat that waited in the socket through a stall counts from
+when it is handled, whichever runs first.
 """
 
 from __future__ import annotations
@@ -27,11 +31,6 @@ MIN_WAIT_S: Final = 0.0005
 """The shortest wait between polls [s]: a due time already past yields to the loop this long."""
 MAX_WAIT_S: Final = 0.1
 """The longest wait between polls [s]."""
-LATE_S: Final = 0.02
-"""A wake-up this much later than planned [s] means the loop stalled: before polling, the task
-yields ``CATCH_UP_TURNS`` times, so that frames which arrived meanwhile (the controller's
-heartbeats among them) are handled before the heartbeat watchdog looks at the time."""
-CATCH_UP_TURNS: Final = 3
 
 _log = logging.getLogger(__name__)
 
@@ -119,12 +118,8 @@ async def drive(runtime: DrivenRuntime, clock: Clock, failure: RepeatedFailure) 
     """Poll ``runtime`` whenever it is due or an IK answer has arrived, until cancelled."""
     answered = asyncio.Event()
     watch = _AnswerWatch(asyncio.get_running_loop(), answered)
-    planned: float | None = None
     try:
         while True:
-            if planned is not None and clock.now() - planned > LATE_S:
-                for _ in range(CATCH_UP_TURNS):  # let the sockets' frames in first
-                    await asyncio.sleep(0)
             try:
                 runtime.poll(clock.now())
                 failure.passed()
@@ -133,7 +128,6 @@ async def drive(runtime: DrivenRuntime, clock: Clock, failure: RepeatedFailure) 
             watch.follow(runtime.answer_signal())
             answered.clear()
             delay = min(max(runtime.next_due() - clock.now(), MIN_WAIT_S), MAX_WAIT_S)
-            planned = clock.now() + delay
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(delay):
                     await answered.wait()
