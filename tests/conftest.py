@@ -6,7 +6,10 @@ health check: both measure the machine's speed, and the suite must pass on a loa
 machine. Examples still shrink and fail as usual; a test's own ``@settings`` refines these.
 """
 
+import pytest
 from hypothesis import HealthCheck, settings
+
+from mtrc.kinematics.model import RobotModel
 
 settings.register_profile(
     "mtrc",
@@ -16,3 +19,9 @@ settings.register_profile(
     database=None,
 )
 settings.load_profile("mtrc")
+
+
+@pytest.fixture(scope="session")
+def model() -> RobotModel:
+    """The robot model, built once for the whole run; a module may define its own."""
+    return RobotModel.build()

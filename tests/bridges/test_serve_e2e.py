@@ -29,11 +29,11 @@ from pathlib import Path
 from typing import Any
 
 import cantools
-import httpx
 import pytest
 import uvicorn
 from bridge_harness import WAIT_S, Peer, free_port, wait_for
 from cantools.database.can import Database
+from readiness import uvicorn_thread, wait_healthy
 from test_can_bridge import FakeHand
 from test_fri_bridge import START as KRC_START
 from test_fri_bridge import FakeKrc
@@ -95,13 +95,10 @@ class Server:
             self.process = subprocess.Popen(argv, env=env, stdout=out, stderr=err)
 
     def wait_ready(self) -> None:
-        def healthy() -> bool:
+        def alive() -> None:
             assert self.process.poll() is None, "mtrc serve ended:\n" + self.stop()
-            with contextlib.suppress(httpx.HTTPError):
-                return httpx.get(f"http://127.0.0.1:{self.port}/healthz", timeout=1).is_success
-            return False
 
-        assert wait_for(healthy, period=0.05), "mtrc serve did not get ready"
+        wait_healthy(self.port, alive)
 
     def stop(self) -> str:
         """SIGTERM (as `docker stop` does), then its stderr; killed after 30 s. Idempotent."""
@@ -139,16 +136,8 @@ def in_process_server(settings: Settings) -> Iterator[int]:
     config = uvicorn.Config(
         app, host="127.0.0.1", port=0, ws_per_message_deflate=False, log_level="warning"
     )
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    try:
-        assert wait_for(lambda: server.started or not thread.is_alive()), "no start-up"
-        assert server.started, "the server did not start"
-        yield int(server.servers[0].sockets[0].getsockname()[1])
-    finally:
-        server.should_exit = True
-        thread.join(timeout=20)
+    with uvicorn_thread(config) as port:
+        yield port
 
 
 class Page:

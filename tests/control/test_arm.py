@@ -42,11 +42,6 @@ MAX_JUMP = math.radians(15.0)
 
 
 @pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
-@pytest.fixture(scope="module")
 def solver(model: RobotModel) -> IKSolver:
     return IKSolver(model)
 

@@ -23,11 +23,6 @@ IPAD = Screen(1024.0, 768.0, 132 / 25.4)
 
 
 @pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
-@pytest.fixture(scope="module")
 def settings() -> Settings:
     return load_settings()
 

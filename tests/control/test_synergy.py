@@ -46,11 +46,6 @@ MIN_TIP_DISTANCE = 0.015
 """Neighbouring fingertips keep at least this distance after safe abduction [m]."""
 
 
-@pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
 def matlab(rows: npt.ArrayLike) -> str:
     """Rows as Matlab's ``save -ascii`` writes them: ``%16.7e`` per number, one row a line."""
     array = np.atleast_2d(np.asarray(rows, dtype=float))

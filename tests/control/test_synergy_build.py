@@ -39,11 +39,6 @@ TIPS = ("fftip", "mftip", "rftip", "lftip")
 
 
 @pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
-@pytest.fixture(scope="module")
 def committed(model: RobotModel) -> dict[str, GraspSynergy]:
     return load_synergy_set(COMMITTED, limits=model_limits(model))
 

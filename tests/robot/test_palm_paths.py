@@ -18,11 +18,6 @@ from mtrc.server.runtime import Runtime
 from mtrc.touch.protocol import parse_client_message
 
 
-@pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
 class Arm:
     """The arm screen on a Runtime with the simulated robot (virtual clock) [s, m]."""
 

@@ -40,11 +40,6 @@ class SilentSim(SimulatedRobot):
         return []
 
 
-@pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
 class Rig:
     """A controller driving a Runtime with separate arm and hand simulations [s, rad]."""
 

@@ -18,29 +18,17 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import httpx
 import uvicorn
 from fastapi import FastAPI
+from readiness import WAIT_S, uvicorn_thread, wait_for, wait_healthy
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
 from mtrc.server.app import WS_PING_INTERVAL_S, WS_PING_TIMEOUT_S
 from mtrc.server.session import HARD_MAX_FRAME_BYTES
 
-WAIT_S = 60.0
-"""Generous bound on waiting for anything on a loaded machine [s]."""
 HELLO = {"v": 1, "width": 1000, "height": 700, "px_per_mm": 4.0, "dpr": 1}
 State = dict[str, Any]
-
-
-def wait_for(condition: Callable[[], bool], timeout: float = WAIT_S, period: float = 0.02) -> bool:
-    """Poll ``condition`` until it holds (True) or ``timeout`` [s] passes (False)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(period)
-    return condition()
 
 
 def free_port() -> int:
@@ -61,13 +49,10 @@ def mtrc_serve(tmp_path: Path, token: str, **env: str) -> Iterator[tuple[int, Pa
         process = subprocess.Popen(argv, stdout=stdout, stderr=stderr, env={**os.environ, **env})
     try:
 
-        def ready() -> bool:
+        def alive() -> None:
             assert process.poll() is None, err.read_text()
-            with contextlib.suppress(httpx.HTTPError):
-                return httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=2).is_success
-            return False
 
-        assert wait_for(ready, timeout=120), "mtrc serve did not get ready"
+        wait_healthy(port, alive)
         yield port, out, err
     finally:
         process.send_signal(signal.SIGTERM)
@@ -92,16 +77,8 @@ def on_uvicorn(app: FastAPI) -> Iterator[int]:
         ws_ping_timeout=WS_PING_TIMEOUT_S,
         log_level="warning",
     )
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    try:
-        assert wait_for(lambda: server.started or not thread.is_alive()), "no start-up"
-        assert server.started, "the server did not start"
-        yield int(server.servers[0].sockets[0].getsockname()[1])
-    finally:
-        server.should_exit = True
-        thread.join(timeout=30)
+    with uvicorn_thread(config) as port:
+        yield port
 
 
 class Page:

@@ -7,7 +7,6 @@ from __future__ import annotations
 import asyncio
 import ssl
 import stat
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ from typing import Any
 import httpx
 import pytest
 import uvicorn
+from readiness import uvicorn_thread, wait_healthy
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 from test_app_harness import TOKEN, Talk, settings, stopped, ws_url
@@ -131,31 +131,18 @@ def test_tls_serves_the_page_and_healthz(tmp_path: Path) -> None:
     """With a certificate from `mtrc cert`, the server speaks HTTPS."""
     cert, key = write_certificate(tmp_path / "tls", names=["localhost", "127.0.0.1"])
     app = create_app(settings(tmp_path), token=TOKEN, runtime_factory=Recording())
-    server = uvicorn.Server(
-        uvicorn.Config(
-            app,
-            host="127.0.0.1",
-            port=0,
-            ssl_certfile=str(cert),
-            ssl_keyfile=str(key),
-            log_level="warning",
-        )
+    config = uvicorn.Config(
+        app,
+        host="127.0.0.1",
+        port=0,
+        ssl_certfile=str(cert),
+        ssl_keyfile=str(key),
+        log_level="warning",
     )
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    try:
-        for _ in range(200):
-            if server.started:
-                break
-            time.sleep(0.05)
-        port = server.servers[0].sockets[0].getsockname()[1]
-        context = ssl.create_default_context(cafile=str(cert))
-        with httpx.Client(verify=context) as http:
-            health = http.get(f"https://127.0.0.1:{port}/healthz")
-            page = http.get(f"https://127.0.0.1:{port}/?token={TOKEN}")
-    finally:
-        server.should_exit = True
-        thread.join(timeout=10)
+    context = ssl.create_default_context(cafile=str(cert))
+    with uvicorn_thread(config) as port, httpx.Client(verify=context) as http:
+        health = http.get(f"https://127.0.0.1:{port}/healthz")
+        page = http.get(f"https://127.0.0.1:{port}/?token={TOKEN}")
     assert health.json() == {"status": "ok"}
     assert page.status_code == 200
 
@@ -249,14 +236,11 @@ def test_mtrc_serve_prints_the_page_and_stops_cleanly_on_sigterm(tmp_path: Path)
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         base = f"http://127.0.0.1:{port}"
-        for _ in range(600):
-            try:
-                if httpx.get(f"{base}/healthz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
+
+        def alive() -> None:
             assert process.poll() is None, process.communicate()
-            time.sleep(0.05)
+
+        wait_healthy(port, alive)
         assert httpx.get(f"{base}/?token={token}").status_code == 200
         with connect(f"ws://127.0.0.1:{port}/ws?token={token}") as ws:
             assert json.loads(ws.recv(timeout=10))["type"] == "welcome"

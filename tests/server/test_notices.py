@@ -14,11 +14,6 @@ from mtrc.server.notices import Notices, clip_detail, ik_detail
 from mtrc.touch.protocol import State
 
 
-@pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
 @pytest.fixture
 def page(model: RobotModel) -> Iterator[Page]:
     p = Page(model)

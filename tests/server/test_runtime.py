@@ -37,11 +37,6 @@ SYNERGIES = Path(__file__).resolve().parents[1] / "logs" / "synergies"
 HELLO = {"type": "hello", "width": 2048, "height": 1536, "px_per_mm": 264 / 25.4, "dpr": 1}
 
 
-@pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
-
-
 class Page:
     """A controller page talking to a Runtime on a virtual clock [s]."""
 

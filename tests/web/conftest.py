@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -22,6 +20,7 @@ from playwright.sync_api import (
     ViewportSize,
     sync_playwright,
 )
+from readiness import uvicorn_thread
 
 from mtrc.config import load_settings
 from mtrc.server.app import create_app
@@ -69,20 +68,8 @@ def served() -> Iterator[Served]:
         config = uvicorn.Config(
             app, host="127.0.0.1", port=0, ws_per_message_deflate=False, log_level="warning"
         )
-        server = uvicorn.Server(config)
-        thread = threading.Thread(target=server.run, daemon=True)
-        thread.start()
-        for _ in range(400):
-            if server.started or not thread.is_alive():
-                break
-            time.sleep(0.05)
-        assert server.started, "the server did not start"
-        port = server.servers[0].sockets[0].getsockname()[1]
-        try:
+        with uvicorn_thread(config) as port:
             yield Served(port)
-        finally:
-            server.should_exit = True
-            thread.join(timeout=20)
 
 
 @pytest.fixture(scope="package")

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import socket
 import tempfile
-import threading
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -16,6 +14,7 @@ import pytest
 import uvicorn
 from conftest import SYNERGIES, Tablet, new_tablet
 from playwright.sync_api import Browser, ViewportSize
+from readiness import uvicorn_thread
 
 from mtrc.config import load_settings
 from mtrc.server.app import create_app
@@ -110,20 +109,9 @@ def _server(port: int, token: str) -> Iterator[None]:
             "server.viewer": False,
         }
         app = create_app(load_settings(**overrides), token=token)
-        server = uvicorn.Server(
-            uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning")
-        )
-        thread = threading.Thread(target=server.run, daemon=True)
-        thread.start()
-        deadline = time.monotonic() + 60
-        while not server.started and thread.is_alive() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert server.started, "the server did not start"
-        try:
+        config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning")
+        with uvicorn_thread(config):
             yield
-        finally:
-            server.should_exit = True
-            thread.join(timeout=20)
 
 
 def test_a_stale_token_is_named_after_a_restart(browser: Browser) -> None:
