@@ -86,7 +86,7 @@ from mtrc.control.synergy import (
     model_limits,
 )
 from mtrc.control.synergy_modes import SynergyControl, SynergyUpdate
-from mtrc.errors import MtrcError, RefusedError
+from mtrc.errors import BadMessageError, MtrcError, RefusedError
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.motion_limits import motion_limits
@@ -98,11 +98,11 @@ from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
-from mtrc.server.notices import NOT_APPLIED, Notices, clip_detail, edge_detail, ik_detail
+from mtrc.server.modes import MODE_TABLE, ControlMode, Controls, Emitted, ModeFactory, Robot
+from mtrc.server.notices import Notices, clip_detail, ik_detail
 from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
-    MODES,
     PROTOCOL_VERSION,
     AllZero,
     Amplitudes,
@@ -143,12 +143,6 @@ CLOSE_BRAKE_S: Final = 3.0
 
 NO_SYNERGY_DATA: Final = "no synergy data: run `mtrc synergies build`"
 """The error detail of the synergy screens when no synergy files are there."""
-
-SYNERGY_MODES: Final[dict[str, Any]] = {
-    "synergy_absolute": "absolute",
-    "synergy_relative": "relative",
-}
-"""The page's synergy screens and the ``SynergyControl`` mode of each."""
 
 _log = logging.getLogger(__name__)
 
@@ -319,6 +313,7 @@ class Runtime:
             worker process.
         model: the robot model (built when None).
         backends: the robot backends; default: ``create_backends(settings, model, clock)``.
+        modes: the screens and their control modes; default: ``MODE_TABLE``.
 
     Attributes:
         model: the robot model (for the 3D viewer).
@@ -334,6 +329,7 @@ class Runtime:
         ik_inline: bool = False,
         model: RobotModel | None = None,
         backends: Sequence[RobotBackend] | None = None,
+        modes: Mapping[str, ModeFactory] | None = None,
     ) -> None:
         self.settings = settings
         self.clock = clock
@@ -346,11 +342,16 @@ class Runtime:
         self._parser = GestureParser(settings.gesture, px_per_mm=SEED_SCREEN.px_per_mm)
         self._synergies, self._synergy_problem = load_synergies(settings, self.model)
         self._synergy = SynergyControl(self._synergies, safe_box=self._box)
-        self._synergy_warned = False
         self._arm = CartesianArm(self.model, settings.arm)
         self._fingertips = FingertipControl(
             self.model, settings.fingertips, settings.arm, settings.gesture
         )
+        controls = Controls(
+            self._synergy, self._synergy_problem, self._arm, self._fingertips, self._box
+        )
+        self._modes: dict[str, ControlMode] = {
+            name: make(controls) for name, make in (modes or MODE_TABLE).items()
+        }
         self._mode: str | None = None
         self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK(now=clock.now)
         self._ik_status: dict[str, Any] | None = None
@@ -612,19 +613,40 @@ class Runtime:
         self._fingertips.set_screen(screen)
 
     def _set_mode(self, mode: str, now: float) -> None:
-        """Switch screens: every pointer is lifted, the new screen's control starts afresh."""
+        """Switch screens: every pointer is lifted, the old screen's mode leaves, the new one's
+        enters (and starts afresh).
+
+        Raises:
+            BadMessageError: no mode of that name (the wire model refuses it first).
+        """
         if mode == self._mode:
             return
+        if mode not in self._modes:
+            raise BadMessageError(
+                f"unknown screen {mode!r}; this server has {', '.join(self._modes)}", mode=mode
+            )
         self._parser.clear(now)
-        self._synergy.reset()
-        if mode in SYNERGY_MODES:
-            self._synergy.set_mode(SYNERGY_MODES[mode])
-        if mode == "fingertips" or self._mode == "fingertips":
-            self._fingertips.cancel()
-            self._fingertips.clear()
-            self._arm.cancel()
-        self._synergy_warned = False
+        if (active := self._active()) is not None:
+            active.leave()
+        self._modes[mode].enter()
         self._mode = mode
+
+    def _active(self) -> ControlMode | None:
+        """The active screen's mode, None before the first ``mode`` message."""
+        return None if self._mode is None else self._modes[self._mode]
+
+    def _robot(self) -> Robot:
+        """What a mode sees of the robot now."""
+        return Robot(self._robot_state(), self._accepting(), self.axes.initialized)
+
+    def _apply(self, out: Emitted) -> None:
+        """Apply what a mode emitted: hand targets, then its IK job, then its notices."""
+        if out.hand is not None:
+            self.axes.set_targets(out.hand)
+        if out.job is not None:
+            self._post(out.job)
+        for detail, repeat in out.notices:
+            self._notices.post(detail, repeat=repeat)
 
     def _interlock(self, engaged: bool, now: float) -> None:
         if engaged:
@@ -637,34 +659,17 @@ class Runtime:
             self._halt()
 
     def _pointers(self, message: Pointers, now: float) -> None:
-        if self._mode in SYNERGY_MODES and self._synergy_problem and not self._synergy_warned:
-            self._synergy_warned = True
-            raise RefusedError(self._synergy_problem, mode=self._mode)
+        """The raw events to the active mode (which may refuse the frame: nothing taken), the
+        parser's gesture events to it too; then what it emitted for the raw events."""
+        active = self._active()
+        raw = Emitted() if active is None else active.pointers(message.events, self._robot())
         self._apply_gestures(self._parser.feed(message.events, now))
-        moved = self._mode == "fingertips" and self._fingertips.feed(message.events)
-        if moved and self._accepting():
-            self._post(self._fingertips.new_goal(self._robot_state()))
-        elif moved and self.axes.initialized:
-            self._notices.post(NOT_APPLIED, repeat=False)
+        self._apply(raw)
 
     def _apply_gestures(self, events: list[GestureEvent]) -> None:
-        """Pass gesture events to the synergy screens' control; its targets reach the robot
-        only while it takes them (the palm target through the Cartesian arm)."""
-        if not events or self._mode not in SYNERGY_MODES or self._synergy_problem:
-            return
-        state = self._robot_state()
-        reference = self._arm.reference(state)
-        if reference is not None:
-            self._synergy.set_palm(reference)
-        update = self._synergy.handle_all(events)
-        self._apply_synergy(update)
-        if update.palm is not None and self._accepting():
-            self._post(self._arm.move_to(update.palm, state))
-            edge = edge_detail(update.palm.position, self._box, "the palm target")
-            if edge is not None:
-                self._notices.post(edge, repeat=False)
-        elif (update.palm is not None or update.hand is not None) and self.axes.initialized:
-            self._notices.post(NOT_APPLIED, repeat=False)
+        """Pass gesture events to the active mode and apply what it emits."""
+        if events and (active := self._active()) is not None:
+            self._apply(active.gestures(events, self._robot()))
 
     def _apply_synergy(self, update: SynergyUpdate) -> None:
         if update.hand is not None and self._accepting():
@@ -710,8 +715,8 @@ class Runtime:
         use get a new goal."""
         self._require_accepting()
         before = self._fingertips.base
-        if self._fingertips.move_plane(offset) and self._mode == "fingertips":
-            self._post(self._fingertips.new_goal(self._robot_state()))
+        if self._fingertips.move_plane(offset) and (active := self._active()) is not None:
+            self._apply(active.plane_moved(self._robot()))
         wanted = [b + float(d) for b, d in zip(before, offset, strict=True)]
         clipped = clip_detail(wanted, self._fingertips.base, None, "the fingertip plane")
         if clipped is not None:
@@ -785,18 +790,10 @@ class Runtime:
         return None if target is None else list(target.position)
 
     def plane(self) -> list[list[float]] | None:
-        """The fingertip-mapping plane's corners [m, world] (where the touch area's corners
-        map, clockwise from top-left) on the fingertip screen, else None."""
-        if self._mode != "fingertips":
-            return None
-        screen = self._fingertips.screen
-        corners = (
-            (0.0, 0.0),
-            (screen.width, 0.0),
-            (screen.width, screen.height),
-            (0.0, screen.height),
-        )
-        return [list(self._fingertips.world(x, y)) for x, y in corners]
+        """The plane the active screen maps the touch area to (the fingertip screen: its
+        corners [m, world], clockwise from top-left), else None."""
+        active = self._active()
+        return None if active is None else active.plane()
 
     def fingertips(self) -> list[dict[str, Any]]:
         """The fingertips of direct mapping as replay-output records."""
@@ -867,5 +864,5 @@ class Runtime:
                 for spec in self.axes.specs
             ],
             "synergies": list(self._synergies),
-            "modes": list(MODES),
+            "modes": list(self._modes),
         }
