@@ -57,9 +57,9 @@ from mtrc.touch.protocol import (
     Heartbeat,
     Hello,
     decode_frame,
-    error_frame,
     validate_client_object,
 )
+from mtrc.touch.server_messages import error_frame
 
 _log = logging.getLogger(__name__)
 

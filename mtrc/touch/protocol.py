@@ -17,8 +17,8 @@ valid): the client message ``speed_scale`` (``SpeedScale``) and the ``state`` fi
 ``speed_scale`` (``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the
 scene a ``detail`` sentence naming what fell off the table (``SceneState``).
 
-Server messages (``welcome``, ``state``, ``error``) are models too; the server serialises them
-with ``dump_server_message`` (compact JSON) and builds error frames with ``error_frame``.
+The server's messages (``welcome``, ``state``, ``error``) are models too, in
+``mtrc.touch.server_messages``.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from pydantic import (
 )
 from pydantic_core import ErrorDetails
 
-from mtrc.errors import BadMessageError, MtrcError
+from mtrc.errors import BadMessageError
 from mtrc.names import ALL_JOINTS
 
 PROTOCOL_VERSION: Final = 1
@@ -399,175 +399,12 @@ extensions: ``speed_scale``, then ``scene_reset``)."""
 CLIENT_MESSAGE_ADAPTER: Final[TypeAdapter[ClientMessage]] = TypeAdapter(ClientMessage)
 
 # --------------------------------------------------------------------------------------------
-# Server to client
-
-
-class _ServerModel(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class JointInfo(_ServerModel):
-    """One joint as ``welcome`` describes it; limits [rad], ``max_velocity`` [rad/s]."""
-
-    name: str
-    group: Literal["arm", "hand"]
-    lower: float
-    upper: float
-    max_velocity: float
-    controllable: bool
-
-
-class Welcome(_ServerModel):
-    """The server's first message on a socket."""
-
-    type: Literal["welcome"] = "welcome"
-    v: Literal[1] = 1
-    role: Role
-    joints: list[JointInfo]
-    synergies: list[str]
-    modes: list[str]
-    viewer_url: str | None = None
-
-
-class GestureRecord(_ServerModel):
-    """A gesture as ``state`` and the replay output show it (CSS px, rad)."""
-
-    id: int
-    pointers: list[int]
-    """Pointer ids in the order they touched down."""
-    center: tuple[float, float]
-    size: float
-    orientation: float
-    thumb: int
-    locked: bool
-
-
-class FingertipRecord(_ServerModel):
-    """A fingertip of direct mapping; ``world`` [m]."""
-
-    link: str
-    pointer: int | None
-    present: bool
-    world: tuple[float, float, float] | None
-
-
-class JointsState(_ServerModel):
-    """Joint values [rad], each list in ``names`` order; null where not known yet (before the
-    robot's first joint states)."""
-
-    names: list[str]
-    target: list[float | None]
-    current_target: list[float | None]
-    measured: list[float | None]
-
-
-class IkStatus(_ServerModel):
-    """The last IK answer: ``ms`` solver time; ``detail`` a sentence for a person (None on
-    success)."""
-
-    ok: bool
-    ms: float
-    error_code: int
-    detail: str | None = None
-
-
-class Notice(_ServerModel):
-    """The latest notice for the operator (additive extension): ``n`` counts notices, so a
-    page shows each once; ``detail`` is the sentence (e.g. a target kept in the safe box)."""
-
-    n: int
-    detail: str
-
-
-class SpeedScaleState(_ServerModel):
-    """The live speed scale (additive extension): ``value`` now, ``max`` the configured
-    ``axes.speed_scale`` that no page may exceed; both fractions of the axes' maximum speeds."""
-
-    value: float
-    max: float
-
-
-class SceneObjectState(_ServerModel):
-    """One object of the physics scene: world position [m], quaternion ``[x, y, z, w]``."""
-
-    name: str
-    position: tuple[float, float, float]
-    quaternion: tuple[float, float, float, float]
-    on_table: bool
-
-
-class SceneState(_ServerModel):
-    """``state.scene``: the objects, and a sentence naming those that fell off the table."""
-
-    objects: list[SceneObjectState]
-    detail: str | None
-
-
-class State(_ServerModel):
-    """The server's periodic state (<= 30 Hz)."""
-
-    type: Literal["state"] = "state"
-    t: float
-    """Server time [ms], monotonic, increasing."""
-    robot: Literal["initializing", "ok", "lost"]
-    robot_detail: str | None = None
-    """While ``robot`` is not ``ok``: what each backend lacks or reports, as a sentence."""
-    ack_t: float | None
-    """The ``t`` of the last heartbeat from this client [ms]."""
-    initialized: bool
-    interlock: bool
-    mode: Mode | None
-    role: Role
-    joints: JointsState
-    gestures: list[GestureRecord]
-    amplitudes: tuple[float, float, float]
-    palm: tuple[float, float, float] | None
-    fingertips: list[FingertipRecord]
-    ik: IkStatus | None
-    speed_scale: SpeedScaleState
-    """The live speed scale and its ceiling (additive extension of docs/protocol.md)."""
-    notice: Notice | None = None
-    """The latest notice (additive extension)."""
-    palm_yaw: float | None = None
-    """The palm target's yaw [rad], None without a target (additive extension)."""
-    plane: list[tuple[float, float, float]] | None = None
-    """The fingertip plane's corners [m, world] on the fingertip screen (additive extension)."""
-    scene: SceneState | None = None
-    """The physics backend's objects; None on other backends."""
-
-
-class ErrorFrame(_ServerModel):
-    """A refused message: ``detail`` is a sentence, ``ref`` the offending message's type."""
-
-    type: Literal["error"] = "error"
-    code: str
-    detail: str
-    ref: str | None = None
-
-
-ServerMessage: TypeAlias = Annotated[
-    Welcome | State | ErrorFrame,
-    Field(discriminator="type"),
-]
-
-
-def dump_server_message(message: Welcome | State | ErrorFrame) -> str:
-    """The message as one compact JSON text frame."""
-    return message.model_dump_json()
+# Client messages as text
 
 
 def dump_client_message(message: ClientMessageBase) -> str:
     """A client message as one compact JSON text frame (absent optional fields left out)."""
     return message.model_dump_json(exclude_none=True)
-
-
-def error_frame(error: MtrcError, ref: str | None = None) -> ErrorFrame:
-    """The ``error`` frame for ``error``: its code and detail, and ``ref`` (given, or the
-    error's ``data["ref"]``)."""
-    if ref is None:
-        found = error.data.get("ref")
-        ref = found if isinstance(found, str) else None
-    return ErrorFrame(code=error.code, detail=error.detail, ref=ref)
 
 
 # --------------------------------------------------------------------------------------------

@@ -21,7 +21,8 @@ from mtrc.robot.backend import JointSample, RobotBackend
 from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.scene_settings import DEFAULT_OBJECTS, SceneObject, SceneSettings
 from mtrc.server.runtime import Runtime, axis_specs
-from mtrc.touch.protocol import SceneReset, State
+from mtrc.touch.protocol import SceneReset
+from mtrc.touch.server_messages import State
 
 DT = 0.01
 MODEL = RobotModel.build()

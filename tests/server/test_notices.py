@@ -11,7 +11,7 @@ from test_runtime import HELLO, Page
 from mtrc.control.arm import REJECTED_CHECK, REJECTED_JUMP
 from mtrc.kinematics.model import RobotModel
 from mtrc.server.notices import Notices, clip_detail, ik_detail
-from mtrc.touch.protocol import State
+from mtrc.touch.server_messages import State
 
 
 @pytest.fixture

@@ -31,7 +31,8 @@ from mtrc.server.runtime import (
     axis_specs,
     create_backends,
 )
-from mtrc.touch.protocol import MODES, State, Welcome, parse_client_message
+from mtrc.touch.protocol import MODES, parse_client_message
+from mtrc.touch.server_messages import State, Welcome
 
 SYNERGIES = Path(__file__).resolve().parents[1] / "logs" / "synergies"
 HELLO = {"type": "hello", "width": 2048, "height": 1536, "px_per_mm": 264 / 25.4, "dpr": 1}

@@ -17,7 +17,7 @@ from mtrc.touch.gesture import (
     orientation,
     size,
 )
-from mtrc.touch.protocol import GestureRecord
+from mtrc.touch.server_messages import GestureRecord
 
 
 def seed_orientation(vx: float, vy: float) -> float:

@@ -16,23 +16,25 @@ from mtrc.touch.protocol import (
     CLIENT_MESSAGE_TYPES,
     MODES,
     SYNERGY_NAMES,
-    ErrorFrame,
-    FingertipRecord,
-    GestureRecord,
     Hello,
-    IkStatus,
-    JointInfo,
-    JointsState,
     PointerEvent,
     Pointers,
     SpeedScale,
+    dump_client_message,
+    parse_client_message,
+)
+from mtrc.touch.server_messages import (
+    ErrorFrame,
+    FingertipRecord,
+    GestureRecord,
+    IkStatus,
+    JointInfo,
+    JointsState,
     SpeedScaleState,
     State,
     Welcome,
-    dump_client_message,
     dump_server_message,
     error_frame,
-    parse_client_message,
 )
 
 HELLO = {"type": "hello", "t": 0, "v": 1, "width": 1280, "height": 800, "px_per_mm": 5.2, "dpr": 2}
