@@ -39,8 +39,8 @@ def _synergies(args: argparse.Namespace) -> int:
     """``mtrc synergies build``: the eight synergy datasets and README.md into ``--out``."""
     import time
 
-    from mtrc.control.synergy_build import build_synergies, default_directory
     from mtrc.errors import ConfigError
+    from mtrc.offline.synergy_build import build_synergies, default_directory
 
     if args.postures < 2:
         raise ConfigError(f"--postures must be at least 2, got {args.postures}")

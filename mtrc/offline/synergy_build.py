@@ -3,7 +3,7 @@
 The lab's original g1..g8 files (Bernardino et al. 2013, seed 4.3) are not public, so mtrc makes
 its own, in their format (``mtrc.control.synergy``), so that the originals drop in unchanged.
 
-Method, per grasp (``mtrc.control.grasp_objects.GRASPS``):
+Method, per grasp (``mtrc.offline.grasp_objects.GRASPS``):
 
 1. **Design.** ``postures_per_grasp`` points of the grasp's parameter box (object size,
    placement, aperture), a Latin hypercube drawn with a numpy ``Generator`` seeded with
@@ -46,13 +46,13 @@ import numpy.typing as npt
 
 import mtrc
 from mtrc import names
-from mtrc.control.grasp_objects import GRASPS, GraspModel, Hand
 from mtrc.control.synergy import N_JOINTS, SYNERGY_JOINTS
 from mtrc.errors import MtrcError
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKRequest
 from mtrc.kinematics.solver import IKSolver
+from mtrc.offline.grasp_objects import GRASPS, GraspModel, Hand
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -288,8 +288,8 @@ def readme_text(results: Sequence[GraspResult], postures_per_grasp: int) -> str:
             controls use the first three amplitudes, alpha in [-50, 50]."""
         ),
         _paragraph(
-            """Made by `mtrc synergies build` (`mtrc/control/synergy_build.py`,
-            `mtrc/control/grasp_objects.py`); do not edit, rebuild. The build is
+            """Made by `mtrc synergies build` (`mtrc/offline/synergy_build.py`,
+            `mtrc/offline/grasp_objects.py`); do not edit, rebuild. The build is
             deterministic: the same installation writes the same bytes."""
         ),
         "## The lab's original files drop in unchanged",

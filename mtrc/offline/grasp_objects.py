@@ -2,7 +2,7 @@
 
 Each ``GraspModel`` turns one point of its parameter box (object size, placement, aperture)
 into one ``Contacts``: positions in the PALM frame [m] that named links of the hand must reach
-(found by the IK: ``mtrc.control.synergy_build``), and joint values [rad] set directly for the
+(found by the IK: ``mtrc.offline.synergy_build``), and joint values [rad] set directly for the
 fingers that take no part in the IK (fingers not in contact, in a rest flexion tied to the
 object's size, and fingers whose flexion the object itself dictates).
 

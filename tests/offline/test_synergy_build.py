@@ -12,7 +12,6 @@ import numpy.typing as npt
 import pytest
 
 from mtrc.cli import build_parser, main
-from mtrc.control.grasp_objects import GRASPS
 from mtrc.control.synergy import (
     N_JOINTS,
     SYNERGY_JOINTS,
@@ -21,14 +20,15 @@ from mtrc.control.synergy import (
     load_synergy_set,
     model_limits,
 )
-from mtrc.control.synergy_build import (
+from mtrc.kinematics.model import RobotModel
+from mtrc.offline.grasp_objects import GRASPS
+from mtrc.offline.synergy_build import (
     DEFAULT_POSTURES,
     FLEXION_JOINTS,
     build_synergies,
     default_directory,
     principal_components,
 )
-from mtrc.kinematics.model import RobotModel
 
 FloatArray = npt.NDArray[np.float64]
 COMMITTED = default_directory()
