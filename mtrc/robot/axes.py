@@ -504,7 +504,7 @@ class AxisManager:
             return TickResult(commands={}, moved=False)
         moved = False
         for group in self._generators:
-            if group not in self._lost:
+            if group not in self._uninitialised:  # lost, or lost before it was ever measured
                 moved = self._advance(group) or moved
         return TickResult(commands=self._commands(), moved=moved)
 
@@ -584,7 +584,7 @@ class AxisManager:
         return {
             group: {names[i]: current[i] for i in idx}
             for group, idx in self._groups.items()
-            if idx and group not in self._lost
+            if idx and group not in self._uninitialised
         }
 
     # ---- targets ---------------------------------------------------------------------------

@@ -601,6 +601,25 @@ def test_losing_one_group_holds_it_and_brakes_the_other() -> None:
     assert current(manager)["lwr_arm_0_joint"] == arm_rest  # the arm keeps its command
 
 
+def test_a_group_lost_before_the_first_initialisation_commands_nothing_until_all_report() -> None:
+    """The arm reports, the hand has not yet, and the arm falls silent before the manager was
+    ever initialised (a loaded machine at start-up): ticks command nothing (no group has a
+    measured position to start from) until both groups have sent their 20 samples."""
+    manager = AxisManager(SPECS, RATE, init_samples=20)
+    feed(manager, {n: HOME[n] for n in NAMES[:2]}, n=5)
+    manager.lose_robot(["lwr_arm_0_joint", "lwr_arm_1_joint"])
+    assert manager.snapshot().status == "lost"
+    assert manager.tick().commands == {}
+    feed(manager, {n: HOME[n] for n in NAMES[2:]}, n=20)
+    assert manager.tick().commands == {}  # the arm still has no fresh samples
+    feed(manager, {n: HOME[n] for n in NAMES[:2]}, n=20)
+    assert manager.snapshot().status == "ok"
+    assert manager.tick().commands == {
+        "arm": {n: HOME[n] for n in NAMES[:2]},
+        "hand": {n: HOME[n] for n in NAMES[2:]},
+    }
+
+
 # ---- observers ---------------------------------------------------------------------------
 
 
