@@ -27,7 +27,7 @@ import json
 import math
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from typing import Annotated, Any, Final, Literal, TypeAlias
+from typing import Annotated, Any, Final, Literal, TypeAlias, get_args
 
 from pydantic import (
     BaseModel,
@@ -72,19 +72,15 @@ MAX_PLANE_OFFSET_M: Final = 1.0
 MAX_POINTER_ID: Final = 2**53 - 1
 """Pointer ids are JavaScript integers (``PointerEvent.pointerId``); |id| stays a safe integer."""
 
-MODES: Final[tuple[str, ...]] = (
-    "synergy_absolute",
-    "synergy_relative",
-    "fingertips",
-    "axes",
-    "arm",
-)
-"""The page's screens, in tab order (seed 4.1, 5.2)."""
 
 SYNERGY_NAMES: Final[tuple[str, ...]] = tuple(f"g{i}" for i in range(1, 9))
 """The grasp synergies ``g1`` .. ``g8``."""
 
 Mode: TypeAlias = Literal["synergy_absolute", "synergy_relative", "fingertips", "axes", "arm"]
+"""The page's screens, in tab order (seed 4.1, 5.2); each has its row in the server's
+``MODE_TABLE`` (``mtrc.server.modes``)."""
+MODES: Final[tuple[str, ...]] = get_args(Mode)
+"""The names of ``Mode``, in tab order."""
 SynergyName: TypeAlias = Literal["g1", "g2", "g3", "g4", "g5", "g6", "g7", "g8"]
 Phase: TypeAlias = Literal["down", "move", "up", "cancel"]
 Role: TypeAlias = Literal["controller", "observer"]
