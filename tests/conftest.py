@@ -11,13 +11,17 @@ servers or processes started, long replays and builds: each file 15 s or more on
 2-core machine). ``pytest -m "not slow"`` is the fast inner loop; ``make test`` runs them all.
 """
 
+from __future__ import annotations
+
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import pytest
 from hypothesis import HealthCheck, settings
 
-from mtrc.kinematics.model import RobotModel
+if TYPE_CHECKING:
+    from mtrc.kinematics.model import RobotModel
+
 
 settings.register_profile(
     "mtrc",
@@ -32,6 +36,8 @@ settings.load_profile("mtrc")
 @pytest.fixture(scope="session")
 def model() -> RobotModel:
     """The robot model, built once for the whole run; a module may define its own."""
+    from mtrc.kinematics.model import RobotModel
+
     return RobotModel.build()
 
 
