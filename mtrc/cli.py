@@ -1,4 +1,4 @@
-"""The ``mtrc`` command: serve, replay, bench, ik, synergies, urdf, cert, study (PROTOCOL.md).
+"""The ``mtrc`` command: serve, replay, bench, ik, synergies, urdf, cert, study (docs/protocol.md).
 
 Each verb is a small function taking the parsed arguments and returning an exit code. Errors a
 user can cause are ``MtrcError``s and end in one line on stderr with exit code 2.
@@ -21,7 +21,7 @@ DEFAULT_URDF = Path("urdf") / "lwr_shadow.urdf"
 
 
 def _replay(args: argparse.Namespace) -> int:
-    """Replay a touch log headless (PROTOCOL.md): records to ``--out`` or stdout; exit 2 with
+    """Replay a touch log headless (docs/protocol.md): records to ``--out`` or stdout; exit 2 with
     one line naming the line number on a malformed log (nothing is written then)."""
     from mtrc.config import load_settings
     from mtrc.server.replay import read_entries, replay
@@ -40,8 +40,8 @@ def _synergies(args: argparse.Namespace) -> int:
     """``mtrc synergies build``: the eight synergy datasets and README.md into ``--out``."""
     import time
 
-    from mtrc.control.synergy_build import build_synergies, default_directory
     from mtrc.errors import ConfigError
+    from mtrc.offline.synergy_build import build_synergies, default_directory
 
     if args.postures < 2:
         raise ConfigError(f"--postures must be at least 2, got {args.postures}")
@@ -158,12 +158,14 @@ def _ik(args: argparse.Namespace) -> int:
 
 
 def _add_serve(verbs: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from mtrc.config import BACKENDS
+
     serve = verbs.add_parser("serve", help="start the server with a simulated or real robot")
     serve.add_argument("--host", help="interface to listen on (default 0.0.0.0)")
     serve.add_argument("--port", type=int, help="port of the page and websocket (default 8000)")
     serve.add_argument("--token", help="pairing token (default: a fresh random one)")
     serve.add_argument("--config", type=Path, help="TOML settings file")
-    serve.add_argument("--backend", choices=["sim", "mujoco", "ros1", "ros2", "fri", "can"])
+    serve.add_argument("--backend", choices=BACKENDS)
     serve.add_argument("--viewer-port", type=int, help="viser's loopback port (default 8080)")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the 3D view")
     serve.add_argument("--record", type=Path, help="directory for session logs (default logs/)")
@@ -232,7 +234,7 @@ def _study_replay(log: Path) -> Iterator[dict[str, Any]]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``mtrc`` with all verbs of PROTOCOL.md."""
+    """The argument parser of ``mtrc`` with all verbs of docs/protocol.md."""
     parser = argparse.ArgumentParser(
         prog="mtrc", description="Multitouch control of a KUKA LWR 4+ with a Shadow hand."
     )
@@ -258,7 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     ik = verbs.add_parser(
         "ik",
         help="solve IK requests (JSON Lines in, responses out)",
-        description="One IK request (PROTOCOL.md) per line in; one response per line out, in "
+        description="One IK request (docs/protocol.md) per line in; one response per line out, in "
         "order: ok, error_code, solution, ms, position_error, orientation_error, evaluations. "
         "error_code: 0 success, 1 no solution within the budget, 2 only colliding solutions, "
         "3 wall-clock guard fired, 4 bad request line, 5 unknown link. A bad line gets "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal, get_args
 from urllib.parse import urlsplit
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -22,6 +22,8 @@ from pydantic_settings import (
 )
 
 from mtrc.bridge_settings import (
+    BRIDGE_SETTINGS,
+    BridgeSettings,
     CanBridgeSettings,
     FriBridgeSettings,
     Ros1BridgeSettings,
@@ -31,6 +33,13 @@ from mtrc.errors import ConfigError
 from mtrc.scene_settings import SceneSettings
 
 BackendName = Literal["sim", "mujoco", "ros1", "ros2", "fri", "can"]
+"""The one table of robot backend names: ``robot.backend``, ``--backend`` and the backend
+registry take theirs from here. A bridge's name also keys its section (``BRIDGE_SETTINGS``, a
+``Settings`` field of that name) and its class (``mtrc.robot.bridges.registry``); ``sim`` and
+``mujoco`` are built by the Runtime."""
+
+BACKENDS: Final[tuple[str, ...]] = get_args(BackendName)
+"""Every backend name, in ``BackendName`` order."""
 
 SEED_SAFE_BOX: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
     (-0.2, 0.4),
@@ -158,9 +167,6 @@ class ServerSettings(_Section):
     """Messages per second one connection may send on average [1/s]; a page sends about 120."""
     message_burst: int = Field(400, ge=1, le=100000)
     """Messages one connection may send at once above ``message_rate_hz``."""
-    flood_messages: int = Field(400, ge=1, le=100000)
-    """No longer used, accepted so that older config files still load: a connection is closed
-    for a flood (1008) when it sends more than twice ``message_rate_hz`` within one second."""
     public_url: str | None = None
     """The base URL printed in the banner and its QR code instead of this machine's interface
     addresses (docker, reverse proxies), e.g. ``http://lab-pc.local:8000``."""
@@ -211,6 +217,14 @@ class Settings(BaseSettings):
     can: CanBridgeSettings = CanBridgeSettings()
     scene: SceneSettings = SceneSettings()
 
+    def bridge_section(self, name: str) -> BridgeSettings | None:
+        """The section of the bridge backend ``name`` (``self.ros1`` for ``"ros1"``), None for
+        a backend without one (``sim``, ``mujoco``)."""
+        if name not in BRIDGE_SETTINGS:
+            return None
+        section: BridgeSettings = getattr(self, name)
+        return section
+
     @classmethod
     def settings_customise_sources(
         cls,
@@ -241,11 +255,21 @@ def _nest(overrides: dict[str, Any]) -> dict[str, Any]:
     return nested
 
 
+REMOVED_KEYS: Final[dict[str, str]] = {
+    "server.flood_messages": "delete it (it was never read: a connection is closed as a flood, "
+    "1008, when it sends more than twice server.message_rate_hz within one second)",
+}
+"""Keys that older config files may still carry, and what to do instead."""
+
+
 def _describe(error: ValidationError) -> str:
-    """One line per invalid key: ``key: problem (got value)``."""
+    """One line per invalid key: ``key: problem (got value)``; a removed key says why."""
     lines = []
     for item in error.errors():
         key = ".".join(str(part) for part in item["loc"])
+        if item["type"] == "extra_forbidden" and key in REMOVED_KEYS:
+            lines.append(f"{key} is no longer a setting; {REMOVED_KEYS[key]}")
+            continue
         got = f" (got {item['input']!r})" if item["type"] != "missing" else ""
         lines.append(f"{key}: {item['msg']}{got}")
     return "; ".join(lines)

@@ -1,6 +1,6 @@
 """``mtrc bench pipeline``: touches through the Runtime on the real clock; the server under load.
 
-Three results (PROTOCOL.md "Benchmark output", solver ``mtrc``):
+Three results (docs/protocol.md "Benchmark output", solver ``mtrc``):
 
 - ``pipeline_synergy``: a 120 Hz two-finger pinch/rotate stream in ``synergy_absolute``.
 - ``pipeline_arm``: a 120 Hz three-finger drag in the same screen: palm goals, IK in its worker
@@ -110,12 +110,6 @@ GOALS: Final[dict[str, dict[str, float]]] = {
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-def spread(values: Sequence[float], keys: Sequence[str] = ("p50", "p99", "max")) -> dict[str, Any]:
-    """Some of ``report.time_stats``'s figures of ``values`` (None for none)."""
-    stats = report.time_stats(values)
-    return {key: stats[key] for key in keys}
 
 
 def goal_check(bench: str, record: report.Result) -> dict[str, Any]:
@@ -454,15 +448,15 @@ class _Pipeline:
             "n": n,
             "success_rate": (n - len(run.failures)) / n if n else 0.0,
             "time_ms": report.time_stats(run.frame_ms),
-            "cpu_ms": spread(run.cpu_ms),
-            "handle_ms": spread(run.handle_ms),
-            "update_ms": spread(run.update_ms),
+            "cpu_ms": report.spread(run.cpu_ms),
+            "handle_ms": report.spread(run.handle_ms),
+            "update_ms": report.spread(run.update_ms),
             "updates": len(run.update_ms),
             "target_changes": changes,
-            "loop_lag_ms": spread(lags),
+            "loop_lag_ms": report.spread(lags),
             "ik_answers_per_s": len(answers) / seconds if seconds > 0 else 0.0,
-            "goal_to_command_ms": spread(goal_to_command or []),
-            "ik_solve_ms": spread(solve_ms, ("p50", "p99")),
+            "goal_to_command_ms": report.spread(goal_to_command or []),
+            "ik_solve_ms": report.spread(solve_ms, ("p50", "p99")),
             "rate_hz": (n - 1) / seconds if seconds > 0 else 0.0,
             "wall_s": round(seconds, 3),
         }

@@ -1,6 +1,6 @@
 """Benchmark figures: statistics of one problem/solver run, the machine, the table and the JSON.
 
-The JSON is PROTOCOL.md's "Benchmark output": ``{"machine": {...}, "results": [...]}``, each
+The JSON is docs/protocol.md's "Benchmark output": ``{"machine": {...}, "results": [...]}``, each
 result ``{"bench", "solver", "n", "success_rate", "time_ms": {"mean", "p50", "p99", "max"},
 ...extra figures}``. ``time_ms`` is wall time, ``cpu_ms`` the CPU time of the solving thread;
 both include failures (a failure costs all the time it took). ``success_rate`` is success as
@@ -39,6 +39,12 @@ def time_stats(ms: Sequence[float]) -> dict[str, float | None]:
     }
 
 
+def spread(values: Sequence[float], keys: Sequence[str] = ("p50", "p99", "max")) -> dict[str, Any]:
+    """Some of ``time_stats``'s figures of ``values`` (None for none)."""
+    stats = time_stats(values)
+    return {key: stats[key] for key in keys}
+
+
 def result(
     bench: str,
     solver: str,
@@ -51,7 +57,7 @@ def result(
     cpu_ms: Sequence[float],
     **extra: Any,
 ) -> Result:
-    """One result record of PROTOCOL.md with the shared extra figures.
+    """One result record of docs/protocol.md with the shared extra figures.
 
     Extras: ``budget_ms``, ``tolerance`` (position [m], orientation [rad]), the median and
     worst goal errors of the answers, ``position_error_m`` / ``orientation_error_rad``, the CPU
@@ -300,7 +306,7 @@ def _layout(rows: list[list[str]]) -> str:
 
 
 def write_json(path: Path, machine_info: dict[str, Any], results: Sequence[Result]) -> None:
-    """Write PROTOCOL.md's benchmark JSON to ``path``."""
+    """Write docs/protocol.md's benchmark JSON to ``path``."""
     document = {"machine": machine_info, "results": list(results)}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")

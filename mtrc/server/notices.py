@@ -2,7 +2,7 @@
 (``state.notice``), so that every non-movement of the robot has words on the page.
 
 - ``ik_detail(code, owner, max_jump_deg)``: what an IK error code means for the arm or the
-  fingertip mapping, and what to do (PROTOCOL.md ``state.ik``); None for success.
+  fingertip mapping, and what to do (docs/protocol.md ``state.ik``); None for success.
 - ``clip_detail(wanted, got, box)``: a palm target or fingertip plane that was kept inside the
   safe box, in words naming the side; None when nothing was clipped.
 - ``Notices``: the latest notice, ``{"n", "detail"}`` in ``state.notice``; ``n`` counts the
@@ -34,6 +34,13 @@ BRAKING: Final = (
     "then it takes your next move"
 )
 """The notice of gestures that were followed but not applied (a braking stop is under way)."""
+
+
+def not_applied(interlock: bool, braking: bool) -> str:
+    """Why the fingers' latest move was followed but not applied: the interlock is off (not
+    ``interlock``), else a braking stop is under way (``braking``)."""
+    return BRAKING if interlock and braking else NOT_APPLIED
+
 
 _SIDES: Final = (("left", "right"), ("near", "far"), ("bottom", "top"))
 """The safe box's sides per axis: (low, high)."""

@@ -1,4 +1,4 @@
-"""The Runtime: wires parser -> controls -> IK worker -> axes -> backends (DESIGN.md).
+"""The Runtime: wires parser -> controls -> IK worker -> axes -> backends (docs/architecture.md).
 
 This module is the composition root, and the Runtime the one stateful object that composes the
 pure parts for a given ``Clock``: the ``GestureParser``, the synergy control, the Cartesian arm
@@ -18,8 +18,8 @@ ticks and when a message arrives (``handle``), never at the moment ``poll`` happ
 called: the live server and a replay of its log (which polls at the messages' receive times
 only) then stop the robot at the same moment.
 
-Interlock (PROTOCOL.md): the robot may move only while the controller holds the interlock.
-The robot stops (a braking stop, PROTOCOL.md "Stopping": every moving joint brakes to rest and
+Interlock (docs/protocol.md): the robot may move only while the controller holds the interlock.
+The robot stops (a braking stop, docs/protocol.md "Stopping": every moving joint brakes to rest and
 holds there; new targets refused, pending IK goals dropped) when the controller releases it,
 when its heartbeats (``heartbeat`` or an engaging ``interlock``) stop for
 ``HEARTBEAT_TIMEOUT_S``, and when its socket closes (``controller_lost``); the effective
@@ -51,7 +51,7 @@ In detail:
 - ``arm``: a 1 cm tele-op step of the palm target (from the measured palm when there is no
   target) or the home move. ``plane``: moves the fingertip plane (clipped); fingertips in use
   get a new goal.
-- ``speed_scale`` (additive extension of PROTOCOL.md): the AxisManager's live speed scale, from
+- ``speed_scale`` (additive extension of docs/protocol.md): the AxisManager's live speed scale, from
   the next tick on (constant moves in progress are clipped to it). A value above the configured
   ``axes.speed_scale`` (the ceiling) is refused: a page may slow the robot, never speed it past
   the configuration. Allowed with the interlock released (slowing down is always safe). The
@@ -74,7 +74,6 @@ from pathlib import Path
 from typing import Any, Final
 
 import mtrc
-from mtrc.bridge_settings import BridgeSettings
 from mtrc.clock import Clock, VirtualClock
 from mtrc.config import Settings
 from mtrc.control.arm import CartesianArm, IKJob, RobotState
@@ -87,30 +86,23 @@ from mtrc.control.synergy import (
     model_limits,
 )
 from mtrc.control.synergy_modes import SynergyControl, SynergyUpdate
-from mtrc.errors import MtrcError, RefusedError
+from mtrc.errors import BadMessageError, MtrcError, RefusedError
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.motion_limits import motion_limits
 from mtrc.names import ARM_JOINTS
-from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec
-from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale
+from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec, Group
+from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale, sample_age
 from mtrc.robot.bridges.registry import create_backend, group_backends
 from mtrc.robot.physics.backend import MujocoRobot
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
-from mtrc.server.notices import (
-    BRAKING,
-    NOT_APPLIED,
-    Notices,
-    clip_detail,
-    edge_detail,
-    ik_detail,
-)
+from mtrc.server.modes import MODE_TABLE, ControlMode, Controls, Emitted, ModeFactory, Robot
+from mtrc.server.notices import Notices, clip_detail, ik_detail
 from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
-    MODES,
     PROTOCOL_VERSION,
     AllZero,
     Amplitudes,
@@ -139,23 +131,18 @@ __all__ = [
     "create_backends",
     "default_synergy_directory",
     "physics_robot",
+    "robot_detail",
     "simulated_robot",
 ]
 
 HEARTBEAT_TIMEOUT_S: Final = 0.25
-"""The robot stops when the controller's heartbeats stop for this long [s] (PROTOCOL.md)."""
+"""The robot stops when the controller's heartbeats stop for this long [s] (docs/protocol.md)."""
 
 CLOSE_BRAKE_S: Final = 3.0
 """``close`` waits at most this long for a braking stop to end [s]."""
 
 NO_SYNERGY_DATA: Final = "no synergy data: run `mtrc synergies build`"
 """The error detail of the synergy screens when no synergy files are there."""
-
-SYNERGY_MODES: Final[dict[str, Any]] = {
-    "synergy_absolute": "absolute",
-    "synergy_relative": "relative",
-}
-"""The page's synergy screens and the ``SynergyControl`` mode of each."""
 
 _log = logging.getLogger(__name__)
 
@@ -240,25 +227,19 @@ def create_backends(settings: Settings, model: RobotModel, clock: Clock) -> list
         ConfigError: a bridge's section or the joints it was given do not suit it (e.g. the
             hand on ``fri``).
     """
-    plan = group_backends(settings.robot.backend_for)
-    sections: dict[str, BridgeSettings] = {
-        "ros1": settings.ros1,
-        "ros2": settings.ros2,
-        "fri": settings.fri,
-        "can": settings.can,
+    built_here: dict[str, Callable[[tuple[Group, ...]], RobotBackend]] = {
+        "sim": lambda groups: simulated_robot(model, clock, groups=groups),
+        "mujoco": lambda groups: physics_robot(settings, model, clock, groups=groups),
     }
     specs = axis_specs(model)
     backends: list[RobotBackend] = []
-    for name, groups in plan.items():
-        if name == "sim":
-            backends.append(simulated_robot(model, clock, groups=groups))
-            continue
-        if name == "mujoco":
-            backends.append(physics_robot(settings, model, clock, groups=groups))
+    for name, groups in group_backends(settings.robot.backend_for).items():
+        if name in built_here:
+            backends.append(built_here[name](groups))
             continue
         mine = [spec for spec in specs if spec.group in groups]
-        bridge = create_backend(name, mine, sections.get(name), clock)
-        assert bridge is not None, "only sim has no bridge"
+        bridge = create_backend(name, mine, settings.bridge_section(name), clock)
+        assert bridge is not None, f"{name} has a bridge"
         backends.append(bridge)
     return backends
 
@@ -288,11 +269,33 @@ def load_synergies(
         return {}, f"{NO_SYNERGY_DATA} ({error.detail})"
 
 
-def _problem(backend: RobotBackend) -> str | None:
-    """A bridge's connection problem in words (its ``problem``), None while all is well (and
-    for backends without one, such as the simulated robot)."""
-    problem = getattr(backend, "problem", None)
-    return problem if isinstance(problem, str) and problem else None
+def robot_detail(
+    status: str, backends: Sequence[RobotBackend], now: float, init_samples: int
+) -> str | None:
+    """``state.robot_detail``: None while ``status`` is ``ok``; else a sentence naming each
+    backend without fresh joint states at ``now`` [s] or with a ``problem``, and what it
+    reports, e.g. ``"ros1:arm: no joint states for 1.2 s (the ROS master does not answer)"``."""
+    if status == "ok":
+        return None
+    parts = []
+    for backend in backends:
+        age = sample_age(backend, now)
+        if age <= STALE_AFTER_S and backend.problem is None:
+            continue
+        if backend.last_stamp is None:
+            what = "no joint states yet"
+        elif age > STALE_AFTER_S:
+            what = f"no joint states for {age:.1f} s"
+        else:
+            what = "joint states arrive"
+        if backend.problem is not None:
+            what += f" ({backend.problem})"
+        parts.append(f"{backend.name}: {what}")
+    if parts:
+        return "; ".join(parts)
+    if status == "initializing":
+        return f"collecting the first {init_samples} joint states of every joint"
+    return f"joint states are back: collecting {init_samples} fresh ones"
 
 
 # --------------------------------------------------------------------------------------------
@@ -310,6 +313,7 @@ class Runtime:
             worker process.
         model: the robot model (built when None).
         backends: the robot backends; default: ``create_backends(settings, model, clock)``.
+        modes: the screens and their control modes; default: ``MODE_TABLE``.
 
     Attributes:
         model: the robot model (for the 3D viewer).
@@ -325,6 +329,7 @@ class Runtime:
         ik_inline: bool = False,
         model: RobotModel | None = None,
         backends: Sequence[RobotBackend] | None = None,
+        modes: Mapping[str, ModeFactory] | None = None,
     ) -> None:
         self.settings = settings
         self.clock = clock
@@ -337,11 +342,16 @@ class Runtime:
         self._parser = GestureParser(settings.gesture, px_per_mm=SEED_SCREEN.px_per_mm)
         self._synergies, self._synergy_problem = load_synergies(settings, self.model)
         self._synergy = SynergyControl(self._synergies, safe_box=self._box)
-        self._synergy_warned = False
         self._arm = CartesianArm(self.model, settings.arm)
         self._fingertips = FingertipControl(
             self.model, settings.fingertips, settings.arm, settings.gesture
         )
+        controls = Controls(
+            self._synergy, self._synergy_problem, self._arm, self._fingertips, self._box
+        )
+        self._modes: dict[str, ControlMode] = {
+            name: make(controls) for name, make in (modes or MODE_TABLE).items()
+        }
         self._mode: str | None = None
         self._ik: IKMailbox = InlineIK(self.model) if ik_inline else ProcessIK(now=clock.now)
         self._ik_status: dict[str, Any] | None = None
@@ -492,7 +502,7 @@ class Runtime:
                     "%s: no joint states for %.0f ms: the robot is lost and stopped%s",
                     backend.name,
                     STALE_AFTER_S * 1000.0,
-                    f" ({problem})" if (problem := _problem(backend)) else "",
+                    f" ({backend.problem})" if backend.problem else "",
                 )
                 self._halt_controls()
                 self.axes.lose_robot(backend.joints)
@@ -606,19 +616,41 @@ class Runtime:
         self._fingertips.set_screen(screen)
 
     def _set_mode(self, mode: str, now: float) -> None:
-        """Switch screens: every pointer is lifted, the new screen's control starts afresh."""
+        """Switch screens: every pointer is lifted, the old screen's mode leaves, the new one's
+        enters (and starts afresh).
+
+        Raises:
+            BadMessageError: no mode of that name (the wire model refuses it first).
+        """
         if mode == self._mode:
             return
+        if mode not in self._modes:
+            raise BadMessageError(
+                f"unknown screen {mode!r}; this server has {', '.join(self._modes)}", mode=mode
+            )
         self._parser.clear(now)
-        self._synergy.reset()
-        if mode in SYNERGY_MODES:
-            self._synergy.set_mode(SYNERGY_MODES[mode])
-        if mode == "fingertips" or self._mode == "fingertips":
-            self._fingertips.cancel()
-            self._fingertips.clear()
-            self._arm.cancel()
-        self._synergy_warned = False
+        if (active := self._active()) is not None:
+            active.leave()
+        self._modes[mode].enter()
         self._mode = mode
+
+    def _active(self) -> ControlMode | None:
+        """The active screen's mode, None before the first ``mode`` message."""
+        return None if self._mode is None else self._modes[self._mode]
+
+    def _robot(self) -> Robot:
+        """What a mode sees of the robot now."""
+        axes = self.axes
+        return Robot(self._robot_state(), self._accepting(), axes.initialized, axes.braking)
+
+    def _apply(self, out: Emitted) -> None:
+        """Apply what a mode emitted: hand targets, then its IK job, then its notices."""
+        if out.hand is not None:
+            self.axes.set_targets(out.hand)
+        if out.job is not None:
+            self._post(out.job)
+        for detail, repeat in out.notices:
+            self._notices.post(detail, repeat=repeat)
 
     def _interlock(self, engaged: bool, now: float) -> None:
         if engaged:
@@ -631,34 +663,17 @@ class Runtime:
             self._halt()
 
     def _pointers(self, message: Pointers, now: float) -> None:
-        if self._mode in SYNERGY_MODES and self._synergy_problem and not self._synergy_warned:
-            self._synergy_warned = True
-            raise RefusedError(self._synergy_problem, mode=self._mode)
+        """The raw events to the active mode (which may refuse the frame: nothing taken), the
+        parser's gesture events to it too; then what it emitted for the raw events."""
+        active = self._active()
+        raw = Emitted() if active is None else active.pointers(message.events, self._robot())
         self._apply_gestures(self._parser.feed(message.events, now))
-        moved = self._mode == "fingertips" and self._fingertips.feed(message.events)
-        if moved and self._accepting():
-            self._post(self._fingertips.new_goal(self._robot_state()))
-        elif moved:
-            self._not_applied()
+        self._apply(raw)
 
     def _apply_gestures(self, events: list[GestureEvent]) -> None:
-        """Pass gesture events to the synergy screens' control; its targets reach the robot
-        only while it takes them (the palm target through the Cartesian arm)."""
-        if not events or self._mode not in SYNERGY_MODES or self._synergy_problem:
-            return
-        state = self._robot_state()
-        reference = self._arm.reference(state)
-        if reference is not None:
-            self._synergy.set_palm(reference)
-        update = self._synergy.handle_all(events)
-        self._apply_synergy(update)
-        if update.palm is not None and self._accepting():
-            self._post(self._arm.move_to(update.palm, state))
-            edge = edge_detail(update.palm.position, self._box, "the palm target")
-            if edge is not None:
-                self._notices.post(edge, repeat=False)
-        elif update.palm is not None or update.hand is not None:
-            self._not_applied()
+        """Pass gesture events to the active mode and apply what it emits."""
+        if events and (active := self._active()) is not None:
+            self._apply(active.gestures(events, self._robot()))
 
     def _apply_synergy(self, update: SynergyUpdate) -> None:
         if update.hand is not None and self._accepting():
@@ -704,8 +719,8 @@ class Runtime:
         use get a new goal."""
         self._require_accepting()
         before = self._fingertips.base
-        if self._fingertips.move_plane(offset) and self._mode == "fingertips":
-            self._post(self._fingertips.new_goal(self._robot_state()))
+        if self._fingertips.move_plane(offset) and (active := self._active()) is not None:
+            self._apply(active.plane_moved(self._robot()))
         wanted = [b + float(d) for b, d in zip(before, offset, strict=True)]
         clipped = clip_detail(wanted, self._fingertips.base, None, "the fingertip plane")
         if clipped is not None:
@@ -753,16 +768,6 @@ class Runtime:
     def _accepting(self) -> bool:
         return self.axes.initialized and self.axes.interlock_engaged and not self.axes.braking
 
-    def _not_applied(self) -> None:
-        """Say why the fingers' latest move was followed but not applied: the interlock is off,
-        or a braking stop is under way (nothing while the robot initialises: its status says
-        so)."""
-        if not self.axes.initialized:
-            return
-        self._notices.post(
-            NOT_APPLIED if not self.axes.interlock_engaged else BRAKING, repeat=False
-        )
-
     # -- reports -------------------------------------------------------------------------------
 
     @property
@@ -789,25 +794,18 @@ class Runtime:
         return None if target is None else list(target.position)
 
     def plane(self) -> list[list[float]] | None:
-        """The fingertip-mapping plane's corners [m, world] (where the touch area's corners
-        map, clockwise from top-left) on the fingertip screen, else None."""
-        if self._mode != "fingertips":
-            return None
-        screen = self._fingertips.screen
-        corners = (
-            (0.0, 0.0),
-            (screen.width, 0.0),
-            (screen.width, screen.height),
-            (0.0, screen.height),
-        )
-        return [list(self._fingertips.world(x, y)) for x, y in corners]
+        """The plane the active screen maps the touch area to (the fingertip screen: its
+        corners [m, world], clockwise from top-left), else None."""
+        active = self._active()
+        return None if active is None else active.plane()
 
     def fingertips(self) -> list[dict[str, Any]]:
         """The fingertips of direct mapping as replay-output records."""
         return self._fingertips.records()
 
     def state(self) -> dict[str, Any]:
-        """PROTOCOL.md's ``state`` fields but ``role`` and ``ack_t`` (JSON-safe: no NaN), and
+        """docs/protocol.md's ``state`` fields but ``role``, ``ack_t`` and ``recording`` (JSON-safe:
+        no NaN; ``robot_detail`` from ``robot_detail``), and
         the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
         ceiling (fractions of the axes' maximum speeds); ``notice``: ``{n, detail}``, the
         latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
@@ -817,6 +815,9 @@ class Runtime:
             "type": "state",
             "t": self.clock.now() * 1000.0,
             "robot": snap.status,
+            "robot_detail": robot_detail(
+                snap.status, self.backends, self.clock.now(), self.settings.axes.init_samples
+            ),
             "initialized": snap.initialized,
             "interlock": snap.interlock,
             "mode": self._mode,
@@ -842,7 +843,7 @@ class Runtime:
         }
 
     def welcome(self) -> dict[str, Any]:
-        """PROTOCOL.md's ``welcome`` fields but ``role`` and ``viewer_url``. ``synergies`` are
+        """docs/protocol.md's ``welcome`` fields but ``role`` and ``viewer_url``. ``synergies`` are
         the loaded synergies' names (``g1`` ..; their titles are
         ``mtrc.control.synergy.SYNERGY_TITLES``), empty without synergy data.
 
@@ -867,5 +868,5 @@ class Runtime:
                 for spec in self.axes.specs
             ],
             "synergies": list(self._synergies),
-            "modes": list(MODES),
+            "modes": list(self._modes),
         }

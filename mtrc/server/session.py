@@ -4,7 +4,7 @@
 single asyncio event loop and never blocks it: frames are handled synchronously as they arrive,
 and each session sends from its own task, so a slow client delays only itself.
 
-Rules (PROTOCOL.md "Websocket"):
+Rules (docs/protocol.md "Websocket"):
 
 - A session starts as an observer. ``control take`` grants the lease when no one holds it (and no
   other page's lease is kept for its reconnection); ``control`` with ``take: false`` gives it up.
@@ -57,9 +57,9 @@ from mtrc.touch.protocol import (
     Heartbeat,
     Hello,
     decode_frame,
-    error_frame,
     validate_client_object,
 )
+from mtrc.touch.server_messages import error_frame
 
 _log = logging.getLogger(__name__)
 

@@ -1,4 +1,5 @@
-"""GestureParser: pointer events in, gesture events out (seed 5.5.1, DESIGN.md "Gestures").
+"""GestureParser: pointer events in, gesture events out (seed 5.5.1; docs/architecture.md "Seed
+semantics kept").
 
 The parser is fed raw pointer events (``down``, ``move``, ``up``, ``cancel``) in CSS pixels with
 the caller's time [s] (never the wall clock), and answers with ``GestureEvent`` lists:
@@ -151,11 +152,6 @@ class GestureParser:
     def records(self) -> list[dict[str, Any]]:
         """The current gestures as replay-output records, in id order."""
         return [g.to_record() for g in self.gestures()]
-
-    def gesture_of(self, pointer_id: int) -> Gesture | None:
-        """The gesture a pointer that is down belongs to, or None."""
-        tracked = self._tracked.get(pointer_id)
-        return None if tracked is None else self._gestures[tracked.gesture_id]
 
     def next_unlock(self) -> float | None:
         """The earliest time a lock ends [s], or None if no gesture is locked."""

@@ -1,7 +1,7 @@
-"""The websocket's wire messages (PROTOCOL.md "Websocket"): the single source of truth.
+"""The websocket's wire messages (docs/protocol.md "Websocket"): the single source of truth.
 
 Client messages are strict: every number must be a finite JSON number (integers and decimals
-both count, booleans and strings do not), every bound of PROTOCOL.md is enforced, and unknown
+both count, booleans and strings do not), every bound of docs/protocol.md is enforced, and unknown
 fields are refused, so a typo in a page or a script is caught instead of silently ignored. Times
 ``t`` are milliseconds on the client's monotonic clock, screen coordinates are CSS pixels of the
 touch area (origin top-left, y down), lengths are metres, velocities rad/s.
@@ -12,13 +12,13 @@ where it could be read, else None. A touch log's ``rt`` field belongs to the log
 (``mtrc.touch.log``), not to the wire: a live frame carrying ``rt`` is refused like any other
 unknown field.
 
-Additive extensions, proposed for PROTOCOL.md (old clients and logs stay valid): the client
-message ``speed_scale`` (``SpeedScale``) and the ``state`` field ``speed_scale``
-(``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the scene a
-``detail`` sentence naming what fell off the table (``SceneState``).
+Additive extensions (docs/protocol.md "Since the first version"; old clients and logs stay
+valid): the client message ``speed_scale`` (``SpeedScale``) and the ``state`` field
+``speed_scale`` (``SpeedScaleState``); the ``state.scene`` objects carry ``on_table`` and the
+scene a ``detail`` sentence naming what fell off the table (``SceneState``).
 
-Server messages (``welcome``, ``state``, ``error``) are models too; the server serialises them
-with ``dump_server_message`` (compact JSON) and builds error frames with ``error_frame``.
+The server's messages (``welcome``, ``state``, ``error``) are models too, in
+``mtrc.touch.server_messages``.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import json
 import math
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from typing import Annotated, Any, Final, Literal, TypeAlias
+from typing import Annotated, Any, Final, Literal, TypeAlias, get_args
 
 from pydantic import (
     BaseModel,
@@ -42,7 +42,7 @@ from pydantic import (
 )
 from pydantic_core import ErrorDetails
 
-from mtrc.errors import BadMessageError, MtrcError
+from mtrc.errors import BadMessageError
 from mtrc.names import ALL_JOINTS
 
 PROTOCOL_VERSION: Final = 1
@@ -52,10 +52,10 @@ MAX_FRAME_BYTES: Final = 65536
 """Longest accepted text frame [bytes]; 200 pointer events take about 12 KiB."""
 
 MAX_EVENTS_PER_FRAME: Final = 200
-"""Most pointer events in one ``pointers`` frame (PROTOCOL.md)."""
+"""Most pointer events in one ``pointers`` frame (docs/protocol.md)."""
 
 MAX_POINTERS_DOWN: Final = 10
-"""Most distinct pointer ids down at once (PROTOCOL.md)."""
+"""Most distinct pointer ids down at once (docs/protocol.md)."""
 
 MAX_COORDINATE_PX: Final = 1.0e6
 """Sanity bound on a pointer coordinate's magnitude [CSS px]; touch areas are <= 100000 px."""
@@ -72,19 +72,15 @@ MAX_PLANE_OFFSET_M: Final = 1.0
 MAX_POINTER_ID: Final = 2**53 - 1
 """Pointer ids are JavaScript integers (``PointerEvent.pointerId``); |id| stays a safe integer."""
 
-MODES: Final[tuple[str, ...]] = (
-    "synergy_absolute",
-    "synergy_relative",
-    "fingertips",
-    "axes",
-    "arm",
-)
-"""The page's screens, in tab order (seed 4.1, 5.2)."""
 
 SYNERGY_NAMES: Final[tuple[str, ...]] = tuple(f"g{i}" for i in range(1, 9))
 """The grasp synergies ``g1`` .. ``g8``."""
 
 Mode: TypeAlias = Literal["synergy_absolute", "synergy_relative", "fingertips", "axes", "arm"]
+"""The page's screens, in tab order (seed 4.1, 5.2); each has its row in the server's
+``MODE_TABLE`` (``mtrc.server.modes``)."""
+MODES: Final[tuple[str, ...]] = get_args(Mode)
+"""The names of ``Mode``, in tab order."""
 SynergyName: TypeAlias = Literal["g1", "g2", "g3", "g4", "g5", "g6", "g7", "g8"]
 Phase: TypeAlias = Literal["down", "move", "up", "cancel"]
 Role: TypeAlias = Literal["controller", "observer"]
@@ -336,7 +332,7 @@ class Plane(ClientMessageBase):
 
 
 class SpeedScale(ClientMessageBase):
-    """Change the live speed scale (an additive extension of PROTOCOL.md): every axis's maximum
+    """Change the live speed scale (an additive extension of docs/protocol.md): every axis's maximum
     speed becomes ``max_velocity * value`` [rad/s]. ``0 < value <= 1``; the server refuses a
     value above its configured ``axes.speed_scale`` (a page may slow the robot, never speed it
     past the configuration). Controller only; allowed with the interlock released."""
@@ -393,179 +389,18 @@ CLIENT_MESSAGE_TYPES: Final[dict[str, type[ClientMessageBase]]] = {
         SceneReset,
     )
 }
-"""Each client message ``type`` and its model, in PROTOCOL.md's order (then the additive
+"""Each client message ``type`` and its model, in docs/protocol.md's order (then the additive
 extensions: ``speed_scale``, then ``scene_reset``)."""
 
 CLIENT_MESSAGE_ADAPTER: Final[TypeAdapter[ClientMessage]] = TypeAdapter(ClientMessage)
 
 # --------------------------------------------------------------------------------------------
-# Server to client
-
-
-class _ServerModel(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class JointInfo(_ServerModel):
-    """One joint as ``welcome`` describes it; limits [rad], ``max_velocity`` [rad/s]."""
-
-    name: str
-    group: Literal["arm", "hand"]
-    lower: float
-    upper: float
-    max_velocity: float
-    controllable: bool
-
-
-class Welcome(_ServerModel):
-    """The server's first message on a socket."""
-
-    type: Literal["welcome"] = "welcome"
-    v: Literal[1] = 1
-    role: Role
-    joints: list[JointInfo]
-    synergies: list[str]
-    modes: list[str]
-    viewer_url: str | None = None
-
-
-class GestureRecord(_ServerModel):
-    """A gesture as ``state`` and the replay output show it (CSS px, rad)."""
-
-    id: int
-    pointers: list[int]
-    """Pointer ids in the order they touched down."""
-    center: tuple[float, float]
-    size: float
-    orientation: float
-    thumb: int
-    locked: bool
-
-
-class FingertipRecord(_ServerModel):
-    """A fingertip of direct mapping; ``world`` [m]."""
-
-    link: str
-    pointer: int | None
-    present: bool
-    world: tuple[float, float, float] | None
-
-
-class JointsState(_ServerModel):
-    """Joint values [rad], each list in ``names`` order; null where not known yet (before the
-    robot's first joint states)."""
-
-    names: list[str]
-    target: list[float | None]
-    current_target: list[float | None]
-    measured: list[float | None]
-
-
-class IkStatus(_ServerModel):
-    """The last IK answer: ``ms`` solver time; ``detail`` a sentence for a person (None on
-    success)."""
-
-    ok: bool
-    ms: float
-    error_code: int
-    detail: str | None = None
-
-
-class Notice(_ServerModel):
-    """The latest notice for the operator (additive extension): ``n`` counts notices, so a
-    page shows each once; ``detail`` is the sentence (e.g. a target kept in the safe box)."""
-
-    n: int
-    detail: str
-
-
-class SpeedScaleState(_ServerModel):
-    """The live speed scale (additive extension): ``value`` now, ``max`` the configured
-    ``axes.speed_scale`` that no page may exceed; both fractions of the axes' maximum speeds."""
-
-    value: float
-    max: float
-
-
-class SceneObjectState(_ServerModel):
-    """One object of the physics scene: world position [m], quaternion ``[x, y, z, w]``."""
-
-    name: str
-    position: tuple[float, float, float]
-    quaternion: tuple[float, float, float, float]
-    on_table: bool
-
-
-class SceneState(_ServerModel):
-    """``state.scene``: the objects, and a sentence naming those that fell off the table."""
-
-    objects: list[SceneObjectState]
-    detail: str | None
-
-
-class State(_ServerModel):
-    """The server's periodic state (<= 30 Hz)."""
-
-    type: Literal["state"] = "state"
-    t: float
-    """Server time [ms], monotonic, increasing."""
-    robot: Literal["initializing", "ok", "lost"]
-    ack_t: float | None
-    """The ``t`` of the last heartbeat from this client [ms]."""
-    initialized: bool
-    interlock: bool
-    mode: Mode | None
-    role: Role
-    joints: JointsState
-    gestures: list[GestureRecord]
-    amplitudes: tuple[float, float, float]
-    palm: tuple[float, float, float] | None
-    fingertips: list[FingertipRecord]
-    ik: IkStatus | None
-    speed_scale: SpeedScaleState
-    """The live speed scale and its ceiling (additive extension of PROTOCOL.md)."""
-    notice: Notice | None = None
-    """The latest notice (additive extension)."""
-    palm_yaw: float | None = None
-    """The palm target's yaw [rad], None without a target (additive extension)."""
-    plane: list[tuple[float, float, float]] | None = None
-    """The fingertip plane's corners [m, world] on the fingertip screen (additive extension)."""
-    scene: SceneState | None = None
-    """The physics backend's objects; None on other backends."""
-
-
-class ErrorFrame(_ServerModel):
-    """A refused message: ``detail`` is a sentence, ``ref`` the offending message's type."""
-
-    type: Literal["error"] = "error"
-    code: str
-    detail: str
-    ref: str | None = None
-
-
-ServerMessage: TypeAlias = Annotated[
-    Welcome | State | ErrorFrame,
-    Field(discriminator="type"),
-]
-
-
-def dump_server_message(message: Welcome | State | ErrorFrame) -> str:
-    """The message as one compact JSON text frame."""
-    return message.model_dump_json()
+# Client messages as text
 
 
 def dump_client_message(message: ClientMessageBase) -> str:
     """A client message as one compact JSON text frame (absent optional fields left out)."""
     return message.model_dump_json(exclude_none=True)
-
-
-def error_frame(error: MtrcError, ref: str | None = None) -> ErrorFrame:
-    """The ``error`` frame for ``error``: its code and detail, and ``ref`` (given, or the
-    error's ``data["ref"]``)."""
-    if ref is None:
-        found = error.data.get("ref")
-        ref = found if isinstance(found, str) else None
-    return ErrorFrame(code=error.code, detail=error.detail, ref=ref)
 
 
 # --------------------------------------------------------------------------------------------

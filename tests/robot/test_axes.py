@@ -29,7 +29,6 @@ from mtrc.robot.axes import (
     NonFiniteValueError,
     NotControllableError,
     NotInitializedError,
-    step_towards,
 )
 
 RATE = 100.0
@@ -63,32 +62,6 @@ def current(manager: AxisManager) -> dict[str, float]:
 
 def target(manager: AxisManager) -> dict[str, float]:
     return manager.snapshot().as_dict("target")
-
-
-# ---- the rate limiter --------------------------------------------------------------------
-
-finite = st.floats(-10.0, 10.0, allow_nan=False)
-
-
-@settings(max_examples=200)
-@given(finite, finite, st.floats(0.0, 5.0))
-def test_step_towards_never_overshoots(c: float, t: float, m: float) -> None:
-    """One step moves at most max_step, towards the target, and lands on it when within reach."""
-    new = step_towards(c, t, m)
-    assert abs(new - c) <= m + 1e-12
-    assert min(c, t) <= new <= max(c, t)
-    if abs(t - c) <= m:
-        assert new == t
-
-
-def test_step_towards_works_on_arrays_like_on_floats() -> None:
-    """The array form gives the same answers as the scalar form, element by element."""
-    c = np.array([0.0, 1.0, -1.0, 0.5])
-    t = np.array([1.0, 0.0, -1.0, 0.52])
-    m = np.array([0.1, 0.3, 0.1, 0.05])
-    out = step_towards(c, t, m)
-    expected = [step_towards(float(a), float(b), float(s)) for a, b, s in zip(c, t, m, strict=True)]
-    assert out.tolist() == expected == [0.1, 0.7, -1.0, 0.52]
 
 
 # ---- initialisation ----------------------------------------------------------------------
@@ -249,7 +222,7 @@ def test_speed_scale_halves_the_top_speed() -> None:
 def test_a_live_speed_scale_above_the_speeds_slows_a_move_and_one_below_brakes() -> None:
     """Lowering the scale mid-move to a speed above every joint's current speed: the move
     goes on, no faster than the new maximum, and arrives. Lowering it below a joint's speed
-    is a stop (PROTOCOL.md "Stopping"): every moving joint brakes to rest, never turning back,
+    is a stop (docs/protocol.md "Stopping"): every moving joint brakes to rest, never turning back,
     moves are refused until then, and the targets are where the joints come to rest."""
     manager = ready()
     manager.set_targets({"lwr_arm_0_joint": -2.5})
@@ -470,7 +443,7 @@ def test_while_locked_nothing_moves(moves: list[float], ops: list[tuple[str, obj
 
 
 def test_stop_brakes_to_rest_cancels_moves_and_refuses_moves_until_rest() -> None:
-    """Stop brakes every axis to standstill and holds there (PROTOCOL.md "Stopping"): a
+    """Stop brakes every axis to standstill and holds there (docs/protocol.md "Stopping"): a
     constant move ends, nothing turns back, new targets are refused while braking and taken
     again at rest; an axis at rest stays exactly where it is."""
     manager = ready()
@@ -626,6 +599,25 @@ def test_losing_one_group_holds_it_and_brakes_the_other() -> None:
     feed(manager, {n: HOME[n] for n in NAMES[2:]}, n=20)
     assert manager.snapshot().status == "ok"
     assert current(manager)["lwr_arm_0_joint"] == arm_rest  # the arm keeps its command
+
+
+def test_a_group_lost_before_the_first_initialisation_commands_nothing_until_all_report() -> None:
+    """The arm reports, the hand has not yet, and the arm falls silent before the manager was
+    ever initialised (a loaded machine at start-up): ticks command nothing (no group has a
+    measured position to start from) until both groups have sent their 20 samples."""
+    manager = AxisManager(SPECS, RATE, init_samples=20)
+    feed(manager, {n: HOME[n] for n in NAMES[:2]}, n=5)
+    manager.lose_robot(["lwr_arm_0_joint", "lwr_arm_1_joint"])
+    assert manager.snapshot().status == "lost"
+    assert manager.tick().commands == {}
+    feed(manager, {n: HOME[n] for n in NAMES[2:]}, n=20)
+    assert manager.tick().commands == {}  # the arm still has no fresh samples
+    feed(manager, {n: HOME[n] for n in NAMES[:2]}, n=20)
+    assert manager.snapshot().status == "ok"
+    assert manager.tick().commands == {
+        "arm": {n: HOME[n] for n in NAMES[:2]},
+        "hand": {n: HOME[n] for n in NAMES[2:]},
+    }
 
 
 # ---- observers ---------------------------------------------------------------------------

@@ -1,11 +1,12 @@
 """The Runtime: controller messages move the simulated robot as the page expects, the robot
 stops when the interlock, the heartbeats or the socket go, refused messages change nothing,
-and ``state``/``welcome`` carry PROTOCOL.md's fields."""
+and ``state``/``welcome`` carry docs/protocol.md's fields."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -30,15 +31,11 @@ from mtrc.server.runtime import (
     axis_specs,
     create_backends,
 )
-from mtrc.touch.protocol import MODES, State, Welcome, parse_client_message
+from mtrc.touch.protocol import MODES, parse_client_message
+from mtrc.touch.server_messages import State, Welcome
 
 SYNERGIES = Path(__file__).resolve().parents[1] / "logs" / "synergies"
 HELLO = {"type": "hello", "width": 2048, "height": 1536, "px_per_mm": 264 / 25.4, "dpr": 1}
-
-
-@pytest.fixture(scope="module")
-def model() -> RobotModel:
-    return RobotModel.build()
 
 
 class Page:
@@ -90,7 +87,7 @@ class Page:
         return dict(zip(state["joints"]["names"], state["joints"][field], strict=True))
 
     def brakes_to_rest(self) -> bool:
-        """A braking stop (PROTOCOL.md "Stopping"): the targets are fixed at once; every
+        """A braking stop (docs/protocol.md "Stopping"): the targets are fixed at once; every
         current target moves on towards its target only (never back) until it is there, within
         2 s; then the robot holds (targets == current targets, within float rounding)."""
         targets = np.array(self.runtime.axes.snapshot().target)
@@ -349,7 +346,7 @@ def test_a_refused_message_changes_nothing(page: Page) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# the live speed scale (additive extension of PROTOCOL.md)
+# the live speed scale (additive extension of docs/protocol.md)
 
 
 def _speed(page: Page, joint: str, seconds: float) -> float:
@@ -361,7 +358,7 @@ def _speed(page: Page, joint: str, seconds: float) -> float:
 
 def test_speed_scale_slows_a_move_in_progress(page: Page) -> None:
     """Lowering the speed scale mid-move below a joint's speed brakes the robot to rest
-    (PROTOCOL.md "Stopping"); lowering it above the speeds slows All Zero's move without a
+    (docs/protocol.md "Stopping"); lowering it above the speeds slows All Zero's move without a
     stop; later moves go at the new fraction of their maximum speed; ``state.speed_scale``
     shows the new value under the configured maximum."""
     page.send("mode", mode="axes")
@@ -537,6 +534,7 @@ class Silenceable:
         self.name = inner.name
         self.joints = inner.joints
         self.last_stamp: float | None = None
+        self.problem: str | None = None
         self.connect, self.close, self.send = inner.connect, inner.close, inner.send
 
     def poll(self, now: float) -> list[JointSample]:
@@ -553,7 +551,9 @@ def test_a_backend_that_falls_silent_makes_the_robot_lost_once_and_then_starts_a
 ) -> None:
     """A backend that has not sent yet keeps the robot initializing (not lost); when its
     samples stop for more than 200 ms the robot is lost, once per silence (its joints stop,
-    targets are refused); when they return, 20 fresh samples make it ok again."""
+    targets are refused); when they return, 20 fresh samples make it ok again. Meanwhile
+    ``state.robot_detail`` says in words what is missing, with the problem the backend
+    reports."""
     clock = VirtualClock()
     specs = axis_specs(model)
     home = dict(zip(ALL_JOINTS, model.home().tolist(), strict=True))
@@ -582,19 +582,26 @@ def test_a_backend_that_falls_silent_makes_the_robot_lost_once_and_then_starts_a
 
     runtime.start()
     assert run(1.0) == "initializing" and losses == []
+    assert runtime.state()["robot_detail"] == "sim: no joint states yet"
     hand.silent = False
     assert run(0.3) == "ok"
-    hand.silent = True
+    assert runtime.state()["robot_detail"] is None
+    hand.silent, hand.problem = True, "the hand's bus does not answer"
     assert run(1.0) == "lost"
     assert losses == [hand.joints]
+    assert re.fullmatch(
+        r"sim: no joint states for 1\.[01] s \(the hand's bus does not answer\)",
+        str(runtime.state()["robot_detail"]),
+    )
     now = clock.now()
     runtime.handle(parse_client_message('{"type":"interlock","t":0,"engaged":true}'), now)
     with pytest.raises(RefusedError, match="stopped arriving"):
         runtime.handle(
             parse_client_message('{"type":"axis","t":0,"joint":"FFJ3","velocity":0.5}'), now
         )
-    hand.silent = False
+    hand.silent, hand.problem = False, None
     assert run(0.1) == "lost"  # 10 of 20 fresh samples
+    assert runtime.state()["robot_detail"] == "joint states are back: collecting 20 fresh ones"
     assert run(0.2) == "ok" and losses == [hand.joints]
     runtime.close()
 
