@@ -235,7 +235,8 @@ def plot_tlx(plan: Plan, profiles: dict[str, dict[str, float]]) -> str:
     ax.set_xticks(range(len(TLX_KEYS)), [s.title.replace(" ", "\n") for s in TLX_SCALES])
     ax.set_ylabel("mean rating (0-100)")
     ax.set_ylim(0, 100)
-    ax.legend(fontsize="small")
+    if ax.get_legend_handles_labels()[0]:  # no answers yet: no legend (and no warning)
+        ax.legend(fontsize="small")
     ax.grid(axis="y", alpha=0.3)
     try:
         return _svg(fig)
