@@ -1,4 +1,4 @@
-// The physics backend's scene on the page (PROTOCOL.md: `scene_reset`, `state.scene`): a Reset
+// The physics backend's scene on the page (docs/protocol.md: `scene_reset`, `state.scene`): a Reset
 // scene button, shown only while the server's state carries a scene (the mujoco backend), and
 // the sentence naming the objects that fell off the table (`state.scene.detail`), shown as long
 // as the server says so. The button acts on its own pointer events (press.js), so it works

@@ -1,4 +1,4 @@
-"""``mtrc bench ik``: mtrc's IK solver and its peers on the same targets (PROTOCOL.md, README).
+"""``mtrc bench ik``: mtrc's IK solver and its peers on the same targets (docs/protocol.md, README).
 
 Every problem of ``mtrc.bench.problems`` is solved by every solver on the same samples, the
 solvers taking turns per sample: mtrc (``mtrc.kinematics.solver``), pin-pink and

@@ -74,7 +74,7 @@ class Solver(Protocol):
 
 
 def request_dict(problem: Problem, goals: Goals, seed: Vector) -> dict[str, Any]:
-    """The PROTOCOL.md IK request for one query."""
+    """The docs/protocol.md IK request for one query."""
     movable = set(problem.movable)
     everything = len(movable) == len(ALL_JOINTS)
     request: dict[str, Any] = {

@@ -110,7 +110,7 @@ TABLE_Y: Final = (-1.25, 0.35)
 """The table's extent in world x and y [m]: under the arm base and the whole palm safe box."""
 
 SAFE_BOX: Final = ((-0.2, 0.4), (-1.2, -0.8), (1.05, 1.17))
-"""The seed's palm safe box in world [m] (seed Table 4.3; PROTOCOL.md ``arm.safe_box``)."""
+"""The seed's palm safe box in world [m] (seed Table 4.3; docs/protocol.md ``arm.safe_box``)."""
 HOME_PALM_POSITION: Final[Vec3] = (0.0, -1.2, 1.17)
 """The seed's home palm position (0, y_min, z_max) in world [m]."""
 

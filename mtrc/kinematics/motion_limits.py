@@ -16,7 +16,7 @@ Units: [rad/s^2], [rad/s^3]. Sources and choices:
   plausible value for its tendon-driven joints, and half the simulated robot's former 20 rad/s^2.
 - Stops (``mtrc.robot.axes.AxisSpec.stop_deceleration``): a braking stop decelerates at the
   motion acceleration or at ``max_velocity / 1.5 s``, whichever is higher, so a joint at full
-  speed is at rest within 2 s (PROTOCOL.md "Stopping"): 1.28 rad/s^2 for A1 and A2, 1.51 for
+  speed is at rest within 2 s (docs/protocol.md "Stopping"): 1.28 rad/s^2 for A1 and A2, 1.51 for
   E1 .. A4, 2.09 for A5 and A6, the hand's 10 rad/s^2.
 """
 

@@ -1,4 +1,4 @@
-"""IK requests and responses on the wire (PROTOCOL.md, "IK requests and responses").
+"""IK requests and responses on the wire (docs/protocol.md, "IK requests and responses").
 
 The request mirrors BioIK's IKRequest (seed Table 4.1). Every field but the goals is optional;
 unknown fields, non-finite numbers, unknown joint names and zero quaternions are refused at
@@ -26,7 +26,7 @@ _KNOWN_JOINTS = frozenset(ALL_JOINTS)
 
 
 class IKErrorCode(IntEnum):
-    """``error_code`` of an IK response (0 is success, as PROTOCOL.md fixes).
+    """``error_code`` of an IK response (0 is success, as docs/protocol.md fixes).
 
     - ``SUCCESS`` (0): every primary goal is within its tolerance (and, with
       ``avoid_collisions``, the answer is collision-free).
@@ -69,7 +69,7 @@ def _unit_vector(v: tuple[float, float, float]) -> tuple[float, float, float]:
 
 
 JointName = Annotated[str, AfterValidator(_known_joint)]
-"""A joint name of PROTOCOL.md (``mtrc.names.ALL_JOINTS``)."""
+"""A joint name of docs/protocol.md (``mtrc.names.ALL_JOINTS``)."""
 MAX_COORDINATE_M: Final = 1000.0
 """Largest magnitude of a goal position's coordinate [m]: far beyond any reach, far below where
 squared distances overflow (a goal at 1e308 m would make the solver's numbers non-finite)."""
@@ -159,7 +159,7 @@ class SecondaryGoalSpec(_Wire):
 
 
 class IKRequest(_Wire):
-    """One IK request (PROTOCOL.md). See ``mtrc.kinematics.solver.IKSolver`` for semantics."""
+    """One IK request (docs/protocol.md). See ``mtrc.kinematics.solver.IKSolver`` for semantics."""
 
     joints: list[JointName] | None = None
     """Joints that may move; ``None``: all. A finger's J1 follows its J2 (coupling)."""
@@ -226,7 +226,7 @@ def _rounded(value: object) -> object:
 
 
 class IKResponse(_Wire):
-    """The answer to one ``IKRequest`` (PROTOCOL.md), plus the work it took.
+    """The answer to one ``IKRequest`` (docs/protocol.md), plus the work it took.
 
     ``solution`` holds every joint [rad]: the answer when ``ok`` or when ``approximate`` was
     asked; otherwise the seed (clipped into the limits), so applying it moves nothing.
@@ -250,7 +250,7 @@ class IKResponse(_Wire):
         return all(math.isfinite(value) for value in numbers)
 
     def to_wire(self) -> dict[str, object]:
-        """The JSON object ``mtrc ik`` prints: PROTOCOL.md's fields plus ``evaluations``."""
+        """The JSON object ``mtrc ik`` prints: docs/protocol.md's fields plus ``evaluations``."""
         return {
             "ok": self.ok,
             "error_code": self.error_code,

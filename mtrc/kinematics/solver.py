@@ -1,6 +1,6 @@
 """The memetic evolutionary multi-goal IK solver: ``IKRequest`` -> ``IKResponse``.
 
-``IKSolver(RobotModel.build()).solve(request, retry=0)`` answers one request (PROTOCOL.md):
+``IKSolver(RobotModel.build()).solve(request, retry=0)`` answers one request (docs/protocol.md):
 
 1. **Compile** the request (``problem.Problem``): the variables are ``joints`` (all if null)
    minus ``fixed_joints``, each finger's J1 folded into its moving J2 (a J1 is never a
@@ -160,7 +160,7 @@ class IKSolver:
         [rad], each intersected with the joint's own): a control's bound on how far a joint may
         move from where the robot stands. The whole search stays inside them (its random starts
         and half-turns too), so an answer that the control would reject for moving too far is
-        never the one returned. Not part of the ``IKRequest`` (PROTOCOL.md's IK format).
+        never the one returned. Not part of the ``IKRequest`` (docs/protocol.md's IK format).
 
         Raises:
             UnknownFrameError: (an ``UnknownJointError``) a goal names a link the model does

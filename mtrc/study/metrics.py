@@ -1,4 +1,4 @@
-"""Per-trial metrics from a replayed touch log (the replay output's records, PROTOCOL.md
+"""Per-trial metrics from a replayed touch log (the replay output's records, docs/protocol.md
 "Replay output", plus ``ik_failures``, the Runtime's running count of rejected IK answers).
 
 A trial is a stretch ``[start_ms, end_ms]`` of its session's log on the server clock (the

@@ -1,4 +1,5 @@
-"""`mtrc bench ik`: the same reachable targets every run, an honest check, PROTOCOL.md's JSON."""
+"""`mtrc bench ik`: the same reachable targets every run, an honest check, the JSON of
+docs/protocol.md."""
 
 from __future__ import annotations
 

@@ -44,7 +44,7 @@ def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, list
 
 
 def test_round_trip_from_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Each request line gets one response line, in order, with PROTOCOL.md's fields plus
+    """Each request line gets one response line, in order, with docs/protocol.md's fields plus
     `evaluations`, every joint in the solution, and the goals met."""
     path = tmp_path / "requests.jsonl"
     path.write_text("\n".join(_requests()) + "\n\n")  # a blank line is skipped

@@ -518,7 +518,7 @@ def test_avoid_collisions_accepts_free_answers(model: RobotModel, solver: IKSolv
 
 
 def test_request_defaults_follow_the_protocol() -> None:
-    """Omitted fields take PROTOCOL.md's defaults."""
+    """Omitted fields take docs/protocol.md's defaults."""
     request = IKRequest.model_validate(
         {"position_goals": [{"link": "palm", "position": [0, 0, 1]}]}
     )

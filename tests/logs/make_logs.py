@@ -3,13 +3,14 @@
     .venv/bin/python tests/logs/make_logs.py          # logs and goldens
     .venv/bin/python tests/logs/make_logs.py --check  # replay and compare, write nothing
 
-Each scenario below synthesises one session as a live server would have recorded it (PROTOCOL.md
-"Touch log"): a header line, then client messages with the page's time ``t`` [ms] and the
-server's receive time ``rt`` [ms] (a few ms later, with a small deterministic jitter), pointer
-frames at 60-120 Hz while fingers move, heartbeats every 50 ms while the interlock is held. The
-goldens ``NAME.replay.jsonl`` are the output of ``mtrc replay NAME.jsonl --config replay.toml``
-(synthetic synergy data, ``synergies/``, written by ``synthetic_synergies.py``), or with
-``--config NAME.toml`` where that file exists (its header line names it as ``config``).
+Each scenario below synthesises one session as a live server would have recorded it
+(docs/protocol.md "Touch log"): a header line, then client messages with the page's time ``t``
+[ms] and the server's receive time ``rt`` [ms] (a few ms later, with a small deterministic
+jitter), pointer frames at 60-120 Hz while fingers move, heartbeats every 50 ms while the
+interlock is held. The goldens ``NAME.replay.jsonl`` are the output of ``mtrc replay NAME.jsonl
+--config replay.toml`` (synthetic synergy data, ``synergies/``, written by
+``synthetic_synergies.py``), or with ``--config NAME.toml`` where that file exists (its header
+line names it as ``config``).
 ``malformed.jsonl`` has no golden: replaying it must fail naming its line 4.
 """
 
@@ -363,7 +364,7 @@ def plane_fingertips() -> Session:
 def speed_scale() -> Session:
     """The live speed scale under a ceiling of 0.8 (``speed_scale.toml``): a finger joint's
     constant-speed move at 0.8 of its maximum brakes to rest when the scale drops to 0.2, below
-    its speed (PROTOCOL.md "Stopping"); 0.9, above the ceiling, is refused and changes nothing;
+    its speed (docs/protocol.md "Stopping"); 0.9, above the ceiling, is refused and changes nothing;
     the next move goes at 0.2 of the maximum; back at 0.8, All Zero's arm move first speeds up
     beyond 0.2 and then brakes to rest when the scale is lowered again; with the interlock
     released a new scale moves nothing."""

@@ -129,7 +129,7 @@ def test_replay_reproduces_the_golden_output(log: Path, outputs: dict[str, list[
 
 
 def test_records_follow_the_protocol(outputs: dict[str, list[Record]]) -> None:
-    """Every record has PROTOCOL.md's fields (and ``scene`` on the physics backend), every
+    """Every record has docs/protocol.md's fields (and ``scene`` on the physics backend), every
     joint in targets, current targets and measured values, and counts the log's lines
     (``invalid`` lines included, header not)."""
     fields = [
@@ -333,7 +333,7 @@ def _limits() -> list[tuple[str, float, float]]:
 
 
 def _assert_brakes_to_rest(records: list[Record]) -> None:
-    """A braking stop between the first two of ``records`` (PROTOCOL.md "Stopping"): from the
+    """A braking stop between the first two of ``records`` (docs/protocol.md "Stopping"): from the
     second on, the targets stay where they are (the rest positions); every current target runs
     on monotonically in the direction it moves (never back) to its target, and the last record
     is at rest (current targets == targets)."""
