@@ -1,7 +1,7 @@
 """docs/architecture.md's dependency rules hold for every module (an arrow is an import):
-never ``kinematics``, ``touch`` or ``robot`` importing ``server``; never ``touch`` importing
-``control``, ``kinematics`` or ``robot`` (not even through ``mtrc.config``); nothing outside
-the bridges importing a bridge except the backend registry."""
+never ``kinematics``, ``touch``, ``robot`` or ``study`` importing ``server``; never ``touch``
+importing ``control``, ``kinematics`` or ``robot`` (not even through ``mtrc.config``); nothing
+outside the bridges importing a bridge except the backend registry."""
 
 from __future__ import annotations
 
