@@ -76,6 +76,16 @@ function say(text, level = "bad") {
   messageTimer = setTimeout(() => { el.textContent = ""; }, MESSAGE_MS);
 }
 
+/** Once the server's interlock is on again, a message that says it is off (a refused command,
+ * gestures not applied) is no longer true: it goes. */
+function forgetInterlockOff() {
+  const el = $("#message");
+  if (/interlock is (off|not engaged)/i.test(el.textContent)) {
+    el.textContent = "";
+    clearTimeout(messageTimer);
+  }
+}
+
 // --- screens ---------------------------------------------------------------------------------
 
 function setMode(next, tell = true) {
@@ -296,6 +306,7 @@ function showReadouts(state) {
 
 /** IK failures and the server's notices (clipping, not applied) as sentences, once each. */
 function tellNews(before, state) {
+  if (state.interlock && !before.interlock) forgetInterlockOff();
   const ik = state.ik;
   const old = before.ik;
   if (ik && !ik.ok && (!old || old.ok || old.ms !== ik.ms || old.error_code !== ik.error_code)) {

@@ -180,7 +180,8 @@ def test_axes_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
 
 def test_robot_commands_without_the_interlock_are_refused_in_words(tablet: Tablet) -> None:
     """Without the interlock, a step press moves nothing and the message says why and what
-    to do; a pinch is followed but not applied, and the read-out and message say so."""
+    to do; a pinch is followed but not applied, and the read-out and message say so; once the
+    interlock is held, that message, no longer true, goes."""
     _screen(tablet, "arm")
     tablet.tap("arm-home")
     text = tablet.wait_message("interlock is off")
@@ -196,6 +197,9 @@ def test_robot_commands_without_the_interlock_are_refused_in_words(tablet: Table
         tablet.page.wait_for_timeout(40)
     tablet.wait_message("does not follow your fingers")
     assert "not applied" in tablet.page.get_by_test_id("amplitudes").inner_text()
+    tablet.hold_interlock()  # returns once the page shows it engaged, in the same state frame
+    assert "interlock is off" not in tablet.message()
+    assert "not applied" not in tablet.page.get_by_test_id("amplitudes").inner_text()
     tablet.up_all()
 
 
