@@ -76,11 +76,11 @@ function say(text, level = "bad") {
   messageTimer = setTimeout(() => { el.textContent = ""; }, MESSAGE_MS);
 }
 
-/** Once the server's interlock is on again, a message that says it is off (a refused command,
- * gestures not applied) is no longer true: it goes. */
+/** Once the server's interlock is on again, a message that says it is off or dropped (a refused
+ * command, gestures not applied, a drop) is no longer true: it goes. */
 function forgetInterlockOff() {
   const el = $("#message");
-  if (/interlock is (off|not engaged)/i.test(el.textContent)) {
+  if (/interlock (is off|is not engaged|dropped)/i.test(el.textContent)) {
     el.textContent = "";
     clearTimeout(messageTimer);
   }
@@ -306,7 +306,6 @@ function showReadouts(state) {
 
 /** IK failures and the server's notices (clipping, not applied) as sentences, once each. */
 function tellNews(before, state) {
-  if (state.interlock && !before.interlock) forgetInterlockOff();
   const ik = state.ik;
   const old = before.ik;
   if (ik && !ik.ok && (!old || old.ok || old.ms !== ik.ms || old.error_code !== ik.error_code)) {
@@ -317,6 +316,7 @@ function tellNews(before, state) {
   if (state.robot !== before.robot && state.robot === "lost") {
     say(sentence(state.robot_detail || "The robot stopped answering: it is stopped until it is back."));
   }
+  if (state.interlock) forgetInterlockOff(); // last: also a notice that came in this frame
 }
 
 let controlRetries = 0;
