@@ -366,7 +366,7 @@ import json, sys
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKRequest
 from mtrc.kinematics.solver import IKSolver
-solver = IKSolver(RobotModel.build())
+solver = IKSolver(RobotModel.build(), wall_clock_guard=False)  # the budget alone: load-proof
 for line in sys.stdin:
     r = solver.solve(IKRequest.model_validate_json(line), retry=1)
     print(json.dumps({"solution": r.solution, "evaluations": r.evaluations, "ok": r.ok}))
