@@ -85,6 +85,7 @@ def study_router(
                     now=served.clock.now,
                     log_file=lambda: _log_file(served, record_dir),
                     scene=lambda: _scene(served),
+                    settle_s=served.settings.gesture.settle_s,
                 )
             )
         return desk[0]

@@ -43,6 +43,9 @@ class StudyDesk:
         log_file: the controlling tablet's session log (its name in the record directory),
             None when no tablet holds control.
         scene: the physics backend's ``state.scene``, None on other backends.
+        settle_s: the server's gesture settle time (``gesture.settle_s``) [s], None where
+            unknown: a condition that asks for another one cannot start (the page cannot
+            change it).
     """
 
     def __init__(
@@ -51,8 +54,10 @@ class StudyDesk:
         now: Callable[[], float],
         log_file: Callable[[], str | None],
         scene: Callable[[], Mapping[str, Any] | None],
+        settle_s: float | None = None,
     ) -> None:
         self.store = store
+        self._settle_s = settle_s
         self._now = now
         self._log_file = log_file
         self._scene = scene
@@ -136,6 +141,7 @@ class StudyDesk:
         trial = self.store.next_trial(participant.id)
         if trial is None:
             raise StudyRefusedError(f"{participant.code} has done every trial")
+        self._require_settle_time(trial)
         log = self._log_file()
         if log is None:
             raise StudyRefusedError("no tablet holds control: open the page on the tablet first")
@@ -144,6 +150,19 @@ class StudyDesk:
         self._judge_trial(started)
         self.sample()
         return started
+
+    def _require_settle_time(self, trial: Trial) -> None:
+        """Refuse a trial whose condition asks for a gesture settle time the server does not
+        run with: the server's setting is fixed at its start, so the trial would not be what
+        the plan says."""
+        wanted = self._need_study().plan.condition(trial.condition).settings.settle_s
+        if wanted is None or self._settle_s is None or wanted == self._settle_s:
+            return
+        raise StudyRefusedError(
+            f"condition {trial.condition} needs a gesture settle time of {wanted:g} s but the "
+            f"server runs with {self._settle_s:g} s: restart it with gesture.settle_s = "
+            f"{wanted:g} (e.g. MTRC_GESTURE__SETTLE_S={wanted:g})"
+        )
 
     def _keep(self, log: str) -> str:
         """The name under which a trial's session log outlives log retention: a hard link in
