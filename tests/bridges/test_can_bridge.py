@@ -126,13 +126,15 @@ def test_commands_reach_the_hand_in_radians_and_its_positions_come_back(
     hand: FakeHand, bridge: CanBridge
 ) -> None:
     """Commands through the bridge arrive at the hand as the DBC's signals, in radians, and the
-    hand's positions come back through poll() with fresh stamps."""
+    hand's positions come back through poll() with fresh stamps (this process's monotonic
+    clock, never ahead of it, and later for the later measurements; the first ones may have
+    been received before the test began, while the fixture started the bridge)."""
     clock = MonotonicClock()
     all_joints = set(bridge.joints)
-    before = clock.now()
     measured = collect(bridge, all_joints)
     assert measured == pytest.approx(START, abs=RESOLUTION)
-    assert bridge.last_stamp is not None and before <= bridge.last_stamp <= clock.now()
+    first = bridge.last_stamp
+    assert first is not None and first <= clock.now()
 
     goal = {name: 0.05 * i - 0.3 for i, name in enumerate(bridge.joints)}
     bridge.send(goal)
@@ -143,6 +145,7 @@ def test_commands_reach_the_hand_in_radians_and_its_positions_come_back(
         return collect(bridge, all_joints) == pytest.approx(goal, abs=RESOLUTION)
 
     assert wait_for(echoed)
+    assert bridge.last_stamp is not None and first < bridge.last_stamp <= clock.now()
 
 
 def test_send_clips_into_the_limits_and_refuses_unknown_joints(

@@ -39,6 +39,21 @@ def _home(tablet: Tablet) -> None:
     raise AssertionError("Home never set a palm target")
 
 
+def _tap_until(tablet: Tablet, testid: str, condition: str) -> None:
+    """A tap on an idempotent control (a preset, a synergy button) until ``condition`` (a JS
+    expression of the state ``s``) holds, at most three taps: a loaded machine may have
+    dropped the interlock before the server took the tap, which then refused it, and the
+    next tap presses the interlock again first (``Tablet.tap``)."""
+    for _ in range(3):
+        tablet.tap(testid)
+        try:
+            tablet.wait(condition, timeout_ms=10000)
+            return
+        except PlaywrightError:
+            continue
+    raise AssertionError(f"{testid} never made {condition} hold")
+
+
 def _step_plane(tablet: Tablet, testid: str, axis: int, step: float) -> None:
     """A tap on a plane button moves the fingertip goal by ``step`` [m] along ``axis``; the tap
     is repeated (at most twice) only while the goal has not moved at all: a loaded machine
@@ -102,23 +117,30 @@ def test_synergy_controls_by_touch_with_the_interlock_held(tablet: Tablet) -> No
     synergy button selects it (marked) and moves the hand to its posture."""
     _screen(tablet, "synergy_absolute")
     tablet.hold_interlock()
-    tablet.tap("amp-max")
-    tablet.wait("s.amplitudes.every((a) => a === 50)")
+    _tap_until(tablet, "amp-max", "s.amplitudes.every((a) => a === 50)")
     before = tablet.state()["joints"]["target"]
     page = tablet.page
     box = page.locator("[data-testid='synergy-select'] button[data-value='g2']").bounding_box()
     assert box is not None
-    tablet.down(5, box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-    tablet.up(5)
-    page.wait_for_function(
-        "document.querySelector(\"[data-value='g2']\").getAttribute('aria-checked') === 'true'"
-    )
-    tablet.page.wait_for_function(
-        "(b) => window.mtrc.state.joints.target.some((v, i) => Math.abs(v - b[i]) > 1e-6)",
-        arg=before,
-    )
-    tablet.tap("amp-zero")
-    tablet.wait("s.amplitudes.every((a) => a === 0)")
+    for _ in range(3):  # again only if a dropped interlock kept the hand from moving
+        tablet.ensure_held()
+        tablet.down(5, box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+        tablet.up(5)
+        page.wait_for_function(
+            "document.querySelector(\"[data-value='g2']\").getAttribute('aria-checked') === 'true'"
+        )
+        try:
+            tablet.page.wait_for_function(
+                "(b) => window.mtrc.state.joints.target.some((v, i) => Math.abs(v - b[i]) > 1e-6)",
+                arg=before,
+                timeout=10000,
+            )
+            break
+        except PlaywrightError:
+            continue
+    else:
+        raise AssertionError("selecting g2 never moved the hand")
+    _tap_until(tablet, "amp-zero", "s.amplitudes.every((a) => a === 0)")
     assert tablet.finger_holds_interlock()
 
 
