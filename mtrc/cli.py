@@ -37,7 +37,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _synergies(args: argparse.Namespace) -> int:
-    """``mtrc synergies build``: the eight synergy datasets and README.md into ``--out``."""
+    """``mtrc synergies build``: the nine synergy datasets and README.md into ``--out``."""
     import time
 
     from mtrc.errors import ConfigError
@@ -52,7 +52,7 @@ def _synergies(args: argparse.Namespace) -> int:
         postures_per_grasp=args.postures,
         progress=lambda line: print(line, file=sys.stderr, flush=True),
     )
-    print(f"wrote {out}: g1..g8 mean/vecs files and README.md ({time.perf_counter() - t0:.1f} s)")
+    print(f"wrote {out}: g1..g9 mean/vecs files and README.md ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 
@@ -272,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     synergies = verbs.add_parser(
         "synergies",
         help="grasp-synergy data",
-        description="build: compute the eight grasp synergies (g1mean.txt .. g8vecs.txt and "
+        description="build: compute the nine grasp synergies (g1mean.txt .. g9vecs.txt and "
         "README.md) from IK postures on parametrised objects and PCA; deterministic.",
     )
     synergies.add_argument("action", choices=["build"])

@@ -93,8 +93,11 @@ SYNERGY_TITLES: Final[dict[str, str]] = {
     "g6": "Adduction grip",
     "g7": "Tip pinch",
     "g8": "Lateral tripod",
+    "g9": "Power disk",
 }
-"""The eight grasps of Bernardino et al. (robot.md 4a), by file name prefix."""
+"""The grasps by file name prefix: the eight of Bernardino et al. (robot.md 4a), and g9, a
+power grasp mtrc adds (``mtrc synergies build``); a directory with only the lab's eight loads
+as those eight."""
 
 
 class SynergyFileError(MtrcError):

@@ -1,4 +1,4 @@
-"""Parametrised objects and contacts of the eight grasps of ``mtrc synergies build``.
+"""Parametrised objects and contacts of the nine grasps of ``mtrc synergies build``.
 
 Each ``GraspModel`` turns one point of its parameter box (object size, placement, aperture)
 into one ``Contacts``: positions in the PALM frame [m] that named links of the hand must reach
@@ -73,7 +73,7 @@ class Param:
     Attributes:
         name: a short name (the key of the parameter values).
         low, high: the range sampled (SI units: m, or rad for angles).
-        unit: ``"mm"`` or ``"deg"``: how the README prints the range.
+        unit: ``"mm"``, ``"deg"`` or ``""`` (a factor): how the README prints the range.
         text: what the parameter is.
     """
 
@@ -88,9 +88,9 @@ class Param:
         return _lerp(self.low, self.high, u)
 
     def shown(self) -> str:
-        """The range as the README prints it, e.g. ``20 .. 65 mm``."""
-        scale = 1000.0 if self.unit == "mm" else 180.0 / math.pi
-        return f"{self.low * scale:g} .. {self.high * scale:g} {self.unit}"
+        """The range as the README prints it, e.g. ``20 .. 65 mm`` (a factor: ``0.85 .. 1.15``)."""
+        scale = {"mm": 1000.0, "deg": 180.0 / math.pi}.get(self.unit, 1.0)
+        return f"{self.low * scale:g} .. {self.high * scale:g} {self.unit}".rstrip()
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,7 +144,7 @@ class GraspModel:
     """One grasp: its object, contacts and rough posture.
 
     Attributes:
-        name, title: ``g1`` .. ``g8`` and the grasp's name (``SYNERGY_TITLES``).
+        name, title: ``g1`` .. ``g9`` and the grasp's name (``SYNERGY_TITLES``).
         solved: the finger prefixes (``TH``, ``FF``, ..) whose joints the IK moves.
         seed_deg: the grasp's rough posture, the IK's start [deg] (joints not named: 0).
         params: the parameters; the first is the object's size.
@@ -369,7 +369,29 @@ def _lateral_tripod(hand: Hand, v: Mapping[str, float], u: float) -> Contacts:
     )
 
 
-# --- the eight -------------------------------------------------------------------------------
+# --- g9 power disk --------------------------------------------------------------------------
+
+_CURL: Final = (("FF", 12.0), ("MF", 0.0), ("RF", 0.0), ("LF", 15.0))
+"""The four fingers of the power disk: prefix and extra J2 = J1 flexion [deg] (the outer
+fingers, beside the disk, curl further round it)."""
+
+
+def _power_disk(hand: Hand, v: Mapping[str, float], u: float) -> Contacts:
+    rho = v["d"] / 2 + PAD
+    curl = 1.0 - u
+    fingers: dict[str, float] = {}
+    for prefix, extra in _CURL:
+        fingers.update(_finger(prefix, 12.0 + 12.0 * curl + v["flex"], 35.0 + 25.0 * curl + extra))
+    # the disk's far rim touches the middle and ring fingertip pads
+    tips = [hand.frame(fingers, f"{prefix}tip")[0] for prefix in ("mf", "rf")]
+    rim = (tips[0] + tips[1]) / 2
+    centre = rim - np.array([0.0, 0.0, rho]) + np.array([v["dx"], 0.0, 0.0])
+    azimuth = v["thumb"]  # from -z towards +x
+    thumb = centre + rho * np.array([math.sin(azimuth), 0.0, -math.cos(azimuth)])
+    return Contacts({"thtip": thumb}, fingers)
+
+
+# --- the nine --------------------------------------------------------------------------------
 
 
 GRASPS: Final[tuple[GraspModel, ...]] = (
@@ -513,5 +535,24 @@ GRASPS: Final[tuple[GraspModel, ...]] = (
         "the pencil, which runs out of the palm towards the little finger's side); ring and "
         "little finger curled",
     ),
+    GraspModel(
+        "g9",
+        "Power disk",
+        ("TH",),
+        {"THJ5": 30, "THJ4": 70, "THJ2": 10, "THJ1": 30},
+        (
+            Param("d", 0.040, 0.070, "mm", "disk (cylinder) diameter"),
+            Param("flex", _deg(-6.0), _deg(6.0), "deg", "extra J3 flexion of the fingers"),
+            Param("dx", -0.006, 0.006, "mm", "disk axis offset along palm x (towards the thumb)"),
+            Param("thumb", _deg(20.0), _deg(45.0), "deg", "the thumb's azimuth from -z towards +x"),
+        ),
+        _power_disk,
+        "a power grasp (Feix et al.'s power disk: a jar lid, a bottle from above): a cylinder "
+        "of diameter d standing out of the palm (its axis along palm -y); the four fingers "
+        "curled round its far rim (J3 12..24 deg plus flex, J2 = J1 35..60 deg, more for small "
+        "disks, the first and little finger 12 and 15 deg more: beside it), their middle and "
+        "ring fingertip pads on it; the abducted thumb's pad opposite on the near rim, at "
+        "thumb from -z towards +x, dx across",
+    ),
 )
-"""The eight grasps, in ``SYNERGY_TITLES`` order."""
+"""The nine grasps, in ``SYNERGY_TITLES`` order."""

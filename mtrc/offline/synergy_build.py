@@ -1,7 +1,8 @@
-"""``mtrc synergies build``: the eight grasp synergies from IK postures and PCA.
+"""``mtrc synergies build``: the nine grasp synergies from IK postures and PCA.
 
 The lab's original g1..g8 files (Bernardino et al. 2013, seed 4.3) are not public, so mtrc makes
-its own, in their format (``mtrc.control.synergy``), so that the originals drop in unchanged.
+its own, in their format (``mtrc.control.synergy``), so that the originals drop in unchanged;
+g9 (a medium wrap) adds the power grasp the eight lack.
 
 Method, per grasp (``mtrc.offline.grasp_objects.GRASPS``):
 
@@ -283,9 +284,10 @@ def readme_text(results: Sequence[GraspResult], postures_per_grasp: int) -> str:
     blocks: list[str] = [
         "# Grasp synergies",
         _paragraph(
-            """Eight grasp synergies for the synergy screens (seed 4.3, 5.5.3): for each grasp a
-            mean posture s0 (`gNmean.txt`) and 21 eigenvectors S (`gNvecs.txt`, one per
-            column), so that the hand's joint angles are theta = s0 + S alpha (degrees); the
+            """Nine grasp synergies for the synergy screens (seed 4.3, 5.5.3): the eight grasps
+            of the seed (g1..g8) and a power grasp, g9; for each grasp a mean posture s0
+            (`gNmean.txt`) and 21 eigenvectors S (`gNvecs.txt`, one per column), so that the
+            hand's joint angles are theta = s0 + S alpha (degrees); the
             controls use the first three amplitudes, alpha in [-50, 50]."""
         ),
         _paragraph(
@@ -301,6 +303,14 @@ def readme_text(results: Sequence[GraspResult], postures_per_grasp: int) -> str:
             found too) and their format (Matlab `save -ascii`: a mean file of 21 numbers, a
             vecs file of 21 lines of 21 numbers, degrees, the joint order below; lines starting
             with `#` are comments), so the original files replace these as they are."""
+        ),
+        _paragraph(
+            """The lab's set has no g9: a directory of only g1..g8 loads as those eight (the
+            page lists the synergies the directory holds). g9, the medium wrap (Feix et al.'s
+            GRASP taxonomy: a power grasp, palm and fingers round a cylinder, the thumb
+            abducted and opposing), is mtrc's addition, for the power grasp of a bottle (the
+            eight are all precision or intermediate grasps); keep `g9mean.txt` and
+            `g9vecs.txt` beside the lab's files to have it."""
         ),
         _paragraph(
             f"""Joint order (seed Table 5.1) of the entries of s0 and the rows of S: `{joints}`.
@@ -323,7 +333,11 @@ def readme_text(results: Sequence[GraspResult], postures_per_grasp: int) -> str:
             {CONTACT_TOLERANCE * 1000:g} mm and the hand is free of self-collision; otherwise
             the request is retried (at most {RETRIES} times) and then dropped. The IK couples
             each finger's J1 to its J2 (the Shadow hand's J0 tendon), so the solved fingers
-            have J1 = J2; the rest postures keep J1 = J2 too."""
+            have J1 = J2; the rest postures keep J1 = J2 too. The IK takes position goals for
+            frames only, so g9's wrap is given by its five fingertips on the cylinder's surface
+            round its axis (each finger further round than the last); the fingers' J2 and J3
+            flex as far as those fingertip positions need, the phalanges following the wrap
+            (the grasp's rough posture, the IK's start, has J3 45 and J2 50 deg)."""
         ),
         _paragraph(
             """PCA: s0 is the mean of the kept postures; S holds the right singular vectors of
@@ -443,7 +457,7 @@ def build_synergies(
     progress: Callable[[str], None] | None = None,
     model: RobotModel | None = None,
 ) -> list[GraspResult]:
-    """Build the eight synergies and write ``g1mean.txt`` .. ``g8vecs.txt`` and ``README.md``
+    """Build the nine synergies and write ``g1mean.txt`` .. ``g9vecs.txt`` and ``README.md``
     into ``out`` (default: ``default_directory()``), creating it.
 
     Args:

@@ -50,7 +50,7 @@ class _Strict(BaseModel):
 class ConditionSettings(_Strict):
     """What a condition fixes besides its approach."""
 
-    synergy: Literal["g1", "g2", "g3", "g4", "g5", "g6", "g7", "g8"] | None = None
+    synergy: Literal["g1", "g2", "g3", "g4", "g5", "g6", "g7", "g8", "g9"] | None = None
     """The grasp synergy the synergy approaches use (unset: the page's current one)."""
     settle_s: float | None = Field(None, ge=0.0, le=10.0)
     """The gesture settle time [s] (seed: 1.0; mtrc's default 0.25)."""

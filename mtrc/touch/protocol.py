@@ -73,15 +73,16 @@ MAX_POINTER_ID: Final = 2**53 - 1
 """Pointer ids are JavaScript integers (``PointerEvent.pointerId``); |id| stays a safe integer."""
 
 
-SYNERGY_NAMES: Final[tuple[str, ...]] = tuple(f"g{i}" for i in range(1, 9))
-"""The grasp synergies ``g1`` .. ``g8``."""
+SYNERGY_NAMES: Final[tuple[str, ...]] = tuple(f"g{i}" for i in range(1, 10))
+"""The grasp synergies ``g1`` .. ``g9`` (g9: the power grasp ``mtrc synergies build`` adds to
+the seed's eight); the server refuses one its synergy directory does not hold."""
 
 Mode: TypeAlias = Literal["synergy_absolute", "synergy_relative", "fingertips", "axes", "arm"]
 """The page's screens, in tab order (seed 4.1, 5.2); each has its row in the server's
 ``MODE_TABLE`` (``mtrc.server.modes``)."""
 MODES: Final[tuple[str, ...]] = get_args(Mode)
 """The names of ``Mode``, in tab order."""
-SynergyName: TypeAlias = Literal["g1", "g2", "g3", "g4", "g5", "g6", "g7", "g8"]
+SynergyName: TypeAlias = Literal["g1", "g2", "g3", "g4", "g5", "g6", "g7", "g8", "g9"]
 Phase: TypeAlias = Literal["down", "move", "up", "cancel"]
 Role: TypeAlias = Literal["controller", "observer"]
 

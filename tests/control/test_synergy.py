@@ -160,7 +160,7 @@ def test_a_lab_directory_drops_in(tmp_path: Path) -> None:
     synergies = load_synergy_set(tmp_path)
     assert list(synergies) == [f"g{n}" for n in range(1, 9)]
     assert synergies["g1"].title == "Tripod" and synergies["g8"].title == "Lateral tripod"
-    assert {s.title for s in synergies.values()} == set(SYNERGY_TITLES.values())
+    assert [s.title for s in synergies.values()] == list(SYNERGY_TITLES.values())[:8]
     np.testing.assert_allclose(synergies["g3"].mean, synthetic(3)[0], rtol=1e-7)
 
 

@@ -32,7 +32,7 @@ from mtrc.offline.synergy_build import (
 
 FloatArray = npt.NDArray[np.float64]
 COMMITTED = default_directory()
-FILES = [f"g{k}{kind}.txt" for k in range(1, 9) for kind in ("mean", "vecs")] + ["README.md"]
+FILES = [f"g{k}{kind}.txt" for k in range(1, 10) for kind in ("mean", "vecs")] + ["README.md"]
 STATED_SHARE = 0.90
 """The first three components explain at least this share of every grasp's variance."""
 TIPS = ("fftip", "mftip", "rftip", "lftip")
@@ -207,7 +207,7 @@ def test_committed_data_are_what_the_build_makes(tmp_path: Path, model: RobotMod
 
 def test_small_build_is_deterministic_and_loads(tmp_path: Path, model: RobotModel) -> None:
     """Two small builds (8 object instances per grasp) write identical bytes, and what they
-    write loads as eight synergies with orthonormal 21 x 21 matrices."""
+    write loads as nine synergies with orthonormal 21 x 21 matrices."""
     first, second = tmp_path / "first", tmp_path / "second"
     build_synergies(first, postures_per_grasp=8, model=model)
     build_synergies(second, postures_per_grasp=8, model=model)
@@ -223,14 +223,14 @@ def test_small_build_is_deterministic_and_loads(tmp_path: Path, model: RobotMode
 def test_cli_build_writes_loadable_files_and_reports_progress(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """`mtrc synergies build --out DIR --postures N` writes the eight datasets and README.md
+    """`mtrc synergies build --out DIR --postures N` writes the nine datasets and README.md
     into DIR and reports each grasp's postures and variance on stderr."""
     assert main(["synergies", "build", "--out", str(tmp_path), "--postures", "4"]) == 0
     captured = capsys.readouterr()
     assert str(tmp_path) in captured.out
     for name, title in SYNERGY_TITLES.items():
         assert re.search(rf"{name} {title}: \d+ postures kept, \d+ dropped", captured.err)
-    assert len(load_synergy_set(tmp_path)) == 8
+    assert len(load_synergy_set(tmp_path)) == 9
 
 
 def test_cli_refuses_too_few_postures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -249,9 +249,31 @@ def test_cli_defaults_are_the_source_tree_and_the_default_design() -> None:
     assert default_directory() == Path(__file__).resolve().parents[2] / "synergies"
 
 
-def test_grasp_models_are_the_eight_grasps_in_order() -> None:
-    """The object models are the lab's eight grasps, named as the loader names them."""
+def test_grasp_models_are_the_nine_grasps_in_order() -> None:
+    """The object models are the lab's eight grasps and the power grasp g9, named as the
+    loader names them."""
     assert [(g.name, g.title) for g in GRASPS] == list(SYNERGY_TITLES.items())
+    assert GRASPS[-1].name == "g9" and set(GRASPS[-1].solved) == {"TH"}
+
+
+def test_the_labs_eight_files_without_g9_still_load(tmp_path: Path) -> None:
+    """A directory of only g1..g8 (the lab's set) loads as those eight, in order: g9 is
+    optional."""
+    for name in FILES:
+        if not name.startswith("g9"):
+            (tmp_path / name).write_bytes((COMMITTED / name).read_bytes())
+    assert list(load_synergy_set(tmp_path)) == [f"g{k}" for k in range(1, 9)]
+
+
+def test_power_grasp_closes_every_finger_round_the_object() -> None:
+    """The committed g9 (power disk): from alpha1 = +50 (open) to -50 (closed) every finger
+    flexes at J2 (= J1) and J3, and the thumb comes round (THJ2 flexes)."""
+    g9 = load_synergy_set(COMMITTED)["g9"]
+    opened, closed = g9.to_joints([50.0, 0.0, 0.0]), g9.to_joints([-50.0, 0.0, 0.0])
+    for finger in ("FF", "MF", "RF", "LF"):
+        for joint in ("J2", "J3"):
+            assert closed[finger + joint] > opened[finger + joint] + math.radians(3.0)
+    assert closed["THJ2"] > opened["THJ2"]
 
 
 def test_pca_sorts_signs_and_completes_the_basis() -> None:

@@ -180,7 +180,7 @@ def test_hello_round_trips(
         (with_("heartbeat", t=-1), "heartbeat.t", ">= 0"),
         (with_("heartbeat", t=None), "heartbeat.t", "missing"),
         (with_("mode", mode="drive"), "mode.mode", "synergy_absolute"),
-        (with_("synergy", name="g9"), "synergy.name", "'g8'"),
+        (with_("synergy", name="g10"), "synergy.name", "'g9'"),
         (with_("amplitudes", preset="half"), "amplitudes.preset", "'zero'"),
         (with_("axis", joint="FFJ9"), "axis.joint", "unknown joint"),
         (with_("axis", velocity=100), "axis.velocity", "<= 10"),
