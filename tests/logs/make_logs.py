@@ -467,6 +467,32 @@ def grasp_bottle() -> Session:
     return _bottle_grasp().interlock(False).wait(50)
 
 
+def _power_grasp(
+    ahead: int = 27, down: int = 8, over: int = 10, trim: tuple[float, float] = (0.0, 0.005)
+) -> Session:
+    """The standing bottle (``grasp_cylinder_power.toml``: the default scene, the real
+    synergies) in the power grasp g9 (power disk): 1 cm tele-op steps take the palm ``over``
+    right (+x), ``ahead`` towards +y and ``down`` down, then one ``trim`` step (x, y) [m]; a
+    pinch closes g9 round the bottle; 1 cm steps up to the top of the safe box lift it."""
+    s = Session(ANDROID, config="grasp_cylinder_power.toml")
+    s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
+    steps = [[0.01, 0.0, 0.0]] * over + [[0.0, 0.01, 0.0]] * ahead + [[0.0, 0.0, -0.01]] * down
+    steps.append([trim[0], trim[1], 0.0])
+    for step in steps:
+        s.send("arm", step=step).wait(120)
+    s.wait(9000)  # the jerk-limited arm gets there
+    _pinch_closed(s, "g9")
+    s.send("mode", mode="arm").wait(30)
+    for _ in range(down):
+        s.send("arm", step=[0.0, 0.0, 0.01]).wait(120)
+    return s.wait(6000).interlock(False).wait(50)
+
+
+def grasp_cylinder_power() -> Session:
+    """``_power_grasp``: the bottle is lifted and held for 2 s and more."""
+    return _power_grasp()
+
+
 def drop_all_zero() -> Session:
     """``_bottle_grasp`` (``drop_all_zero.toml``, the same settings), then the axes screen's
     All Zero: the hand opens flat (every hand joint to 0) as the arm heads for its zero
@@ -540,6 +566,7 @@ SCENARIOS: dict[str, Callable[[], Session]] = {
     "grasp_cube": grasp_cube,
     "grasp_bottle": grasp_bottle,
     "drop_all_zero": drop_all_zero,
+    "grasp_cylinder_power": grasp_cylinder_power,
     "fingertips_cube": fingertips_cube,
     "malformed": malformed,
 }

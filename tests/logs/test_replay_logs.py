@@ -486,6 +486,7 @@ def _object(record: Record, thing: str) -> Record:
     [
         ("grasp_cube", "cube", "arm"),
         ("grasp_bottle", "bottle", "arm"),
+        ("grasp_cylinder_power", "bottle", "arm"),
         ("fingertips_cube", "cube", "fingertips"),
     ],
 )
@@ -494,9 +495,10 @@ def test_physics_grasp_lifts_the_object_and_holds_it(
 ) -> None:
     """On the physics backend: a grasp lifts the object at least 5 cm off the table and it
     stays up (in the hand) for the last 2 s; the other objects stay where they are. The
-    grasps: g1 (tripod) at full amplitudes around the cube and g1 pinched fully closed around
-    the standing bottle, each followed by palm steps up to the top of the safe box (1.17 m);
-    and three fingers on the fingertip screen around the cube, lifted by the mapping plane."""
+    grasps: g1 (tripod) at full amplitudes around the cube, g1 pinched fully closed around
+    the standing bottle and the power grasp g9 (power disk) pinched closed around it, each
+    followed by palm steps up to the top of the safe box (1.17 m); and three fingers on the
+    fingertip screen around the cube, lifted by the mapping plane."""
     records = outputs[log]
     rest_z = _object(records[0], thing)["position"][2]
     end_ms = records[-1]["t"]
@@ -514,6 +516,19 @@ def test_physics_grasp_lifts_the_object_and_holds_it(
     for obj in records[-1]["scene"]["objects"]:
         if obj["name"] != thing:
             assert math.dist(obj["position"], start[obj["name"]]) < 0.002, obj["name"]
+
+
+def test_power_grasp_log_closes_g9_by_a_pinch(outputs: dict[str, list[Record]]) -> None:
+    """``grasp_cylinder_power`` selects the power grasp g9 on the synergy screen and a
+    two-finger pinch closes it (alpha1 to -50) before the palm goes up with the bottle."""
+    lines = _lines("grasp_cylinder_power")
+    assert [line["name"] for line in lines if line["type"] == "synergy"] == ["g9"]
+    records = outputs["grasp_cylinder_power"]
+    closed = [r for r in records if r["amplitudes"] is not None and r["amplitudes"][0] <= -49.0]
+    assert closed and closed[0]["mode"] == "synergy_absolute"
+    first_up = next(r for r in records[records.index(closed[0]) :] if r["type"] == "arm")
+    rest_z = _object(records[0], "bottle")["position"][2]
+    assert _object(first_up, "bottle")["position"][2] < rest_z + 0.01  # the arm lifts it
 
 
 def test_physics_all_zero_lets_the_held_bottle_fall(outputs: dict[str, list[Record]]) -> None:
