@@ -445,10 +445,10 @@ def _bottle_grasp() -> Session:
     Chosen with ``probe_grasp.py``: every offset of the bottle within +-5 mm in x and y (2.5 mm
     grid) is lifted 7.1..7.3 cm and held, so this placement is the centre of a region wider
     than the probe; approaching in another order (the y steps first, or diagonally), which
-    leaves the arm in another redundant posture, lifts it the same. The power-grasp synergy
-    the issue asks for does not exist among g1..g8 (synergies/README.md: precision and
-    intermediate grasps only); g1 closed fully wraps the 5 cm bottle best (g2 lifts it too,
-    6.1..6.9 cm over the same grid, measured before the objects slept)."""
+    leaves the arm in another redundant posture, lifts it the same. Among the seed's g1..g8
+    (precision and intermediate grasps only) g1 closed fully holds the 5 cm bottle best (g2
+    lifts it too, 6.1..6.9 cm over the same grid, measured before the objects slept); the
+    power grasp g9 is ``grasp_cylinder_power``."""
     s = Session(ANDROID, config="grasp_bottle.toml")
     s.wait(20).send("mode", mode="arm").wait(30).interlock(True).wait(50)
     steps = [[0.01, 0.0, 0.0]] * 10 + [[0.0, 0.01, 0.0]] * 27 + [[0.0, 0.0, -0.01]] * 7
@@ -489,7 +489,17 @@ def _power_grasp(
 
 
 def grasp_cylinder_power() -> Session:
-    """``_power_grasp``: the bottle is lifted and held for 2 s and more."""
+    """``_power_grasp``: the palm to (0.10, -0.925, 1.09) m, 12.5 cm behind the standing
+    bottle's axis; the pinch closes g9's fingers round its far side and the thumb on its near
+    side, and the palm going up 8 cm lifts it 7.4 cm; held for 2.5 s and more.
+
+    Chosen with ``probe_grasp.py`` (the +-5 mm grid, 2.5 mm steps, of the bottle's start)
+    around the placements that held in a 1 cm search: this one is the centre of the largest
+    holding patch found, but the patch is not the whole grid: 15 of 25 offsets lift it 7.1..7.7
+    cm, 7 of the 9 within +-2.5 mm; the others knock it over or miss it (bottle 2.5 mm
+    towards +x with y at -2.5 or 0 mm). A power disk from above is more sensitive to the
+    thumb's place across the bottle (x) than g1's tripod: its thumb meets the bottle's near
+    side high up, and a bottle a few mm off tips before the fingers reach round it."""
     return _power_grasp()
 
 
