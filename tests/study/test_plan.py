@@ -60,7 +60,7 @@ BAD = {
     "an unknown synergy": (
         GOOD.replace(
             'synergy = "g3" }\n\n[[conditions]]\nname = "fingertips"',
-            'synergy = "g9" }\n\n[[conditions]]\nname = "fingertips"',
+            'synergy = "g10" }\n\n[[conditions]]\nname = "fingertips"',
         ),
         "conditions[1].settings.synergy: Input should be 'g1'",
     ),
