@@ -82,7 +82,7 @@ from mtrc.server.wire import json_safe
 
 if TYPE_CHECKING:
     from mtrc.config import Settings
-    from mtrc.control.arm import IKJob
+    from mtrc.control.goal_tracker import IKJob
     from mtrc.robot.axes import AxesSnapshot, AxisManager
     from mtrc.server.ik_worker import HasFileno, IKAnswer, IKMailbox
     from mtrc.server.runtime import Runtime

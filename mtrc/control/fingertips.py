@@ -56,7 +56,7 @@ normal within ``fingertips.max_tilt_deg`` of straight down, the palm inside the 
 ``arm.max_jump_deg`` from its measured value (the seed applies its 15 degree rule per joint;
 here it guards the arm only: fingers must be free to follow a finger put down elsewhere, and the
 AxisManager limits their speed). Goals far from the hand are approached in legs like the arm's
-(``mtrc.control.arm.GoalTracker``), every fingertip moving at most ``MAX_LEG_M`` per leg.
+(``mtrc.control.goal_tracker.GoalTracker``), every fingertip moving at most ``MAX_LEG_M`` per leg.
 """
 
 from __future__ import annotations
@@ -70,20 +70,22 @@ from typing import Any, Final
 import numpy as np
 
 from mtrc.config import ArmSettings, FingertipSettings, GestureSettings
-from mtrc.control.arm import (
+from mtrc.control.goal_tracker import (
     MAX_LEG_M,
     MINIMAL_DISPLACEMENT,
     REJECTED_CHECK,
-    ArmGeometry,
     GoalTracker,
     IKJob,
     RobotState,
+)
+from mtrc.control.mapping import SEED_SCREEN, YAW_RANGE, Box, Screen
+from mtrc.control.palm_yaw import (
+    ArmGeometry,
     choose_yaw,
     palm_down_quaternion,
     palm_tilt,
     palm_yaw,
 )
-from mtrc.control.mapping import SEED_SCREEN, YAW_RANGE, Box, Screen
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import (
     IKErrorCode,

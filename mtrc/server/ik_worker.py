@@ -45,7 +45,7 @@ from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Final, Literal, Protocol
 
-from mtrc.control.arm import IKAnswer, IKJob, Owner
+from mtrc.control.goal_tracker import IKAnswer, IKJob, Owner
 from mtrc.errors import UnknownJointError
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKErrorCode, IKRequest, IKResponse

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any, Final
 
-from mtrc.control.arm import REJECTED_CHECK, REJECTED_JUMP
+from mtrc.control.goal_tracker import REJECTED_CHECK, REJECTED_JUMP
 from mtrc.kinematics.request import IKErrorCode
 
 CLIP_EPS: Final = 1e-9

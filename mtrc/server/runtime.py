@@ -76,8 +76,9 @@ from typing import Any, Final
 import mtrc
 from mtrc.clock import Clock, VirtualClock
 from mtrc.config import Settings
-from mtrc.control.arm import CartesianArm, IKJob, RobotState
+from mtrc.control.arm import CartesianArm
 from mtrc.control.fingertips import FingertipControl
+from mtrc.control.goal_tracker import IKJob, RobotState
 from mtrc.control.mapping import SEED_SCREEN, Screen
 from mtrc.control.synergy import (
     GraspSynergy,

@@ -36,7 +36,7 @@ import trimesh
 import viser
 from scipy.spatial.transform import Rotation
 
-from mtrc.control.arm import palm_down_quaternion
+from mtrc.control.palm_yaw import palm_down_quaternion
 from mtrc.kinematics import description
 from mtrc.kinematics.model import RobotModel
 from mtrc.robot.physics.model import Piece, object_pieces

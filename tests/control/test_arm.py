@@ -12,14 +12,11 @@ import numpy as np
 import pytest
 
 from mtrc.config import load_settings
-from mtrc.control.arm import (
-    JUMP_WINDOW,
-    REJECTED_JUMP,
+from mtrc.control.arm import CartesianArm
+from mtrc.control.goal_tracker import JUMP_WINDOW, REJECTED_JUMP, IKAnswer, IKJob, RobotState
+from mtrc.control.mapping import PalmTarget
+from mtrc.control.palm_yaw import (
     ArmGeometry,
-    CartesianArm,
-    IKAnswer,
-    IKJob,
-    RobotState,
     _YawReach,
     choose_yaw,
     feasible_yaws,
@@ -27,7 +24,6 @@ from mtrc.control.arm import (
     palm_tilt,
     palm_yaw,
 )
-from mtrc.control.mapping import PalmTarget
 from mtrc.kinematics.description import (
     HOME_PALM_POSITION,
     PALM_DOWN_QUATERNION,

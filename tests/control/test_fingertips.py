@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from mtrc.config import Settings, load_settings
-from mtrc.control.arm import IKAnswer, RobotState, palm_tilt
 from mtrc.control.fingertips import BASE_XY, FINGERTIP_TOLERANCE, FingertipControl, plane_bounds
+from mtrc.control.goal_tracker import IKAnswer, RobotState
 from mtrc.control.mapping import SEED_SCREEN, Screen
+from mtrc.control.palm_yaw import palm_tilt
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.solver import IKSolver
 from mtrc.names import FINGERTIP_LINKS

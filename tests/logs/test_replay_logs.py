@@ -18,7 +18,7 @@ import pytest
 
 from mtrc.cli import main
 from mtrc.config import load_settings
-from mtrc.control.arm import palm_tilt
+from mtrc.control.palm_yaw import palm_tilt
 from mtrc.kinematics.model import RobotModel
 from mtrc.names import ALL_JOINTS, ARM_JOINTS
 from mtrc.server.replay import read_entries, replay_records

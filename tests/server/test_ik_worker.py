@@ -9,7 +9,7 @@ from multiprocessing.connection import Connection
 
 import pytest
 
-from mtrc.control.arm import IKAnswer, IKJob
+from mtrc.control.goal_tracker import IKAnswer, IKJob
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import IKErrorCode, IKRequest

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 import pytest
 from test_runtime import HELLO, Page
 
-from mtrc.control.arm import REJECTED_CHECK, REJECTED_JUMP
+from mtrc.control.goal_tracker import REJECTED_CHECK, REJECTED_JUMP
 from mtrc.kinematics.model import RobotModel
 from mtrc.server.notices import Notices, clip_detail, ik_detail
 from mtrc.touch.server_messages import State

@@ -24,8 +24,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-from mtrc.control.arm import CartesianArm, IKJob, RobotState
+from mtrc.control.arm import CartesianArm
 from mtrc.control.fingertips import FingertipControl
+from mtrc.control.goal_tracker import IKJob, RobotState
 from mtrc.control.mapping import Box
 from mtrc.control.synergy_modes import SynergyControl
 from mtrc.touch.parser import GestureEvent
