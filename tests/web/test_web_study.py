@@ -15,7 +15,6 @@ import pytest
 import uvicorn
 from conftest import SYNERGIES, TOKEN, Served, Tablet, new_tablet
 from playwright.sync_api import Browser
-from playwright.sync_api import Error as PlaywrightError
 
 from mtrc.config import load_settings
 from mtrc.server.app import create_app
@@ -90,20 +89,24 @@ def _type(page: Tablet, testid: str, text: str) -> None:
 
 
 def _start(desk: Tablet, tablet: Tablet) -> None:
-    """Start the next trial; tapped again (at most twice) when it was refused because the
-    tablet had lost its lease for a moment (a loaded machine's late keepalive), as a
-    supervisor would once the tablet shows control again."""
+    """Start the next trial and wait for the desk's answer: the trial running, or a refusal in
+    the message line. A refusal because the tablet had lost its lease for a moment (a loaded
+    machine's late keepalive) is tapped again (at most twice) once the tablet shows control
+    again, as a supervisor would."""
     for _ in range(3):
         desk.page.evaluate("document.querySelector('[data-testid=study-message]').textContent=''")
         desk.tap("trial-start")
-        try:
-            _text(desk, "trial-current", "Running: ", timeout_ms=10000)
+        desk.page.wait_for_function(
+            "() => { const t = (id) => document.querySelector(`[data-testid='${id}']`)"
+            ".textContent; return t('trial-current').includes('Running: ')"
+            " || t('study-message').trim() !== ''; }",
+            timeout=90000,
+        )
+        if "Running: " in desk.page.get_by_test_id("trial-current").inner_text():
             return
-        except PlaywrightError:
-            assert (
-                "no tablet holds control" in desk.page.get_by_test_id("study-message").inner_text()
-            )
-            tablet.wait("s.role === 'controller'", 60000)
+        message = desk.page.get_by_test_id("study-message").inner_text()
+        assert "no tablet holds control" in message, message
+        tablet.wait("s.role === 'controller'", 60000)
     raise AssertionError("the trial never started")
 
 
