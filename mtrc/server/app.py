@@ -1,20 +1,22 @@
 """The web application: ``create_app(settings)`` (FastAPI) and ``serve(settings)`` (uvicorn).
 
-Routes (docs/protocol.md):
+Routes (docs/protocol.md), one router per concern:
 
-- ``GET /?token=T``: the tablet page (``web/index.html``); its files under ``/static/``.
-- ``GET /healthz``: ``{"status": "ok"}`` (200) once the Runtime runs, 503 before.
-- ``GET /token-check?token=T``: ``{"valid": true}`` (200) or ``{"valid": false}`` (403).
-- ``WS /ws?token=T``: the session websocket (``session.Hub``).
-- ``GET /study?token=T`` and ``/study/api/...``: the supervisor's page of a user study and its
-  API (``study_routes.py``).
-- ``GET /viewer/`` and ``WS /viewer``: viser's client and its websocket, relayed to viser's own
-  loopback port (``viewer.py``), so one port and one certificate cover everything.
+- ``page_routes.py``: ``GET /?token=T``, the tablet page (``web/index.html``); its files under
+  ``/static/``.
+- ``health_routes.py``: ``GET /healthz`` (200 once the Runtime runs, 503 before),
+  ``GET /token-check?token=T`` (200 or 403) and ``GET /settings.json``.
+- ``tablet_socket.py``: ``WS /ws?token=T``, the session websocket (``session.Hub``).
+- ``study_routes.py``: ``GET /study?token=T`` and ``/study/api/...``, the supervisor's page of
+  a user study and its API.
+- ``viewer_routes.py``: ``GET /viewer/`` and ``WS /viewer``, viser's client and its websocket,
+  relayed to viser's own loopback port (``viewer.py``), so one port and one certificate cover
+  everything.
 
-Auth: the pairing token, compared in constant time, from the ``token`` query parameter or the
-``mtrc_token`` cookie that the page and the viewer set (the viser client opens its websocket
-without a query). A websocket whose ``Origin`` is not the served host is refused like a wrong
-token: the handshake is closed with 1008 (HTTP 403) before anything is sent.
+Auth (``auth.py``): the pairing token, compared in constant time, from the ``token`` query
+parameter or the ``mtrc_token`` cookie that the page and the viewer set (the viser client opens
+its websocket without a query). A websocket whose ``Origin`` is not the served host is refused
+like a wrong token: the handshake is closed with 1008 (HTTP 403) before anything is sent.
 
 The lifespan owns the Runtime (with its backends), the viewer and the recorder. One event loop
 drives everything: a task polls the Runtime when it is due, another broadcasts ``state`` at
@@ -29,60 +31,38 @@ import contextlib
 import logging
 import secrets
 import time
-from collections.abc import AsyncIterator, Callable
-from dataclasses import dataclass, field
+from collections.abc import AsyncIterator
 from pathlib import Path
-from typing import Any, Final, Protocol
-from urllib.parse import urlsplit
+from typing import Any, Final
 
-from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
-from fastapi.staticfiles import StaticFiles
+from fastapi import FastAPI
 from starlette.middleware.gzip import GZipMiddleware
 
 from mtrc.clock import Clock, MonotonicClock
 from mtrc.config import Settings
 from mtrc.errors import MtrcError
+from mtrc.server.auth import forbidden_page, request_ok
 from mtrc.server.drive import RepeatedFailure, drive
-from mtrc.server.ik_worker import HasFileno
+from mtrc.server.health_routes import health_router
+from mtrc.server.page_routes import page_router, static_files
 from mtrc.server.recording import Recorder
-from mtrc.server.relay import relay_viewer
-from mtrc.server.session import CLOSE_POLICY, Hub, Limits, RuntimeLike
+from mtrc.server.served import RuntimeFactory, Served, ServedRuntime, ViewerFactory
+from mtrc.server.session import Hub, Limits
+from mtrc.server.study_routes import study_router
+from mtrc.server.tablet_socket import tablet_router
 from mtrc.server.viewer import RobotViewer, frame_from
-from mtrc.server.viewer_page import viewer_client_html
+from mtrc.server.viewer_routes import viewer_router
 
 _log = logging.getLogger(__name__)
 
-TOKEN_COOKIE: Final = "mtrc_token"
 WS_PING_INTERVAL_S: Final = 3.0
 """Keepalive pings go to every websocket this often [s] (uvicorn's ``ws_ping_interval``)."""
 WS_PING_TIMEOUT_S: Final = 4.0
 """A socket whose pong is this late [s] is closed (uvicorn's ``ws_ping_timeout``): a frozen page
 that never closes its socket is found within interval + timeout = 7 s (docs/protocol.md: its lease
 returns within 12 s)."""
-YIELD_EVERY: Final = 32
-"""A session's receive loop yields to the event loop after this many frames."""
-NO_CLOSE_FRAME: Final = frozenset({1005, 1006})
-"""Disconnect codes of a socket that ended without a closing handshake."""
 WEB_DIR: Final = Path(__file__).resolve().parents[2] / "web"
 """The page's files in the source tree (``server.web_dir`` overrides)."""
-
-
-class ServedRuntime(RuntimeLike, Protocol):
-    """What the app needs of ``mtrc.server.runtime.Runtime`` beyond the hub's part."""
-
-    model: Any
-    axes: Any
-
-    def start(self) -> None: ...
-    def close(self, wait: Callable[[float], None] | None = None) -> None: ...
-    def poll(self, now: float) -> None: ...
-    def next_due(self) -> float: ...
-    def answer_signal(self) -> HasFileno | None: ...
-
-
-RuntimeFactory = Callable[[Settings, Clock], ServedRuntime]
-ViewerFactory = Callable[[Settings, Any], RobotViewer]
 
 
 def default_runtime(settings: Settings, clock: Clock) -> ServedRuntime:
@@ -103,63 +83,6 @@ def default_viewer(settings: Settings, model: Any) -> RobotViewer:
         safe_box=settings.arm.safe_box,
         rate_hz=min(30.0, settings.server.state_hz),
         scene=settings.scene if physics else None,
-    )
-
-
-@dataclass
-class Served:
-    """What the lifespan built; ``app.state.mtrc``."""
-
-    settings: Settings
-    token: str
-    clock: Clock
-    runtime: ServedRuntime | None = None
-    hub: Hub | None = None
-    viewer: RobotViewer | None = None
-    ready: bool = False
-    loop: asyncio.AbstractEventLoop | None = None
-    tasks: list[asyncio.Task[None]] = field(default_factory=list)
-    failure: MtrcError | None = None
-    """The ``MtrcError`` that made start-up fail (e.g. a bridge's middleware is missing)."""
-
-    def hold(self) -> None:
-        """Stop the robot now (targets := measured) and take the lease away; thread-safe, for
-        signal handlers: the work runs on the event loop."""
-        loop, hub = self.loop, self.hub
-        if loop is None or hub is None or loop.is_closed():
-            return
-
-        loop.call_soon_threadsafe(hub.hold)
-
-
-def token_ok(given: str | None, token: str) -> bool:
-    """``given`` is the pairing token (constant-time comparison)."""
-    return given is not None and secrets.compare_digest(given.encode(), token.encode())
-
-
-def origin_ok(origin: str | None, host: str | None) -> bool:
-    """A browser's ``Origin`` names the host it was served from (scripts send none)."""
-    if origin is None:
-        return True
-    if host is None:
-        return False
-    netloc = urlsplit(origin).netloc.lower()
-    return netloc == host.lower()
-
-
-def _given_token(query: Any, cookies: Any) -> str | None:
-    value = query.get("token")
-    if value is None:
-        value = cookies.get(TOKEN_COOKIE)
-    return value if isinstance(value, str) else None
-
-
-def _forbidden_page() -> HTMLResponse:
-    return HTMLResponse(
-        "<!doctype html><meta charset=utf-8><title>mtrc</title>"
-        "<p>This page needs the pairing token. Open the address (or scan the QR code) that "
-        "<code>mtrc serve</code> printed when it started.</p>",
-        status_code=403,
     )
 
 
@@ -257,156 +180,20 @@ def create_app(
     app = FastAPI(title="mtrc", lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.mtrc = served
     app.add_middleware(GZipMiddleware, minimum_size=2048)
-
-    @app.get("/healthz")
-    async def healthz() -> JSONResponse:
-        if not served.ready:
-            return JSONResponse({"status": "starting"}, status_code=503)
-        return JSONResponse({"status": "ok"})
-
-    @app.get("/token-check")
-    async def token_check(request: Request) -> JSONResponse:
-        """Whether ``?token=`` is this server's pairing token: 200 or 403 (for a page whose
-        websocket handshake was refused, e.g. after a restart with a new token)."""
-        valid = token_ok(request.query_params.get("token"), served.token)
-        return JSONResponse({"valid": valid}, status_code=200 if valid else 403)
-
-    @app.get("/")
-    async def page(request: Request) -> Response:
-        if not token_ok(request.query_params.get("token"), served.token):
-            return _forbidden_page()
-        response = FileResponse(web_dir / "index.html", headers={"Cache-Control": "no-store"})
-        _set_cookie(response, request, served.token)
-        return response
-
-    @app.get("/settings.json")
-    async def page_settings(request: Request) -> JSONResponse:
-        """The configured settings, read-only, for pages and scripts (an additive extension of
-        docs/protocol.md; the live speed scale is in ``state.speed_scale``)."""
-        if not token_ok(_given_token(request.query_params, request.cookies), served.token):
-            return JSONResponse({"error": "pairing token needed"}, status_code=403)
-        return JSONResponse(
-            {
-                "axes": {
-                    "speed_scale": settings.axes.speed_scale,
-                    "rate_hz": settings.axes.rate_hz,
-                },
-                "gesture": settings.gesture.model_dump(),
-                "arm": {"safe_box": settings.arm.safe_box},
-                "server": {"state_hz": server.state_hz, "viewer": server.viewer},
-            },
-            headers={"Cache-Control": "no-store"},
-        )
-
-    @app.get("/viewer")
-    async def viewer_redirect(request: Request) -> Response:
-        query = request.url.query
-        return RedirectResponse("/viewer/" + (f"?{query}" if query else ""), status_code=307)
-
-    @app.get("/viewer/")
-    async def viewer_page(request: Request) -> Response:
-        if served.viewer is None:
-            return HTMLResponse("<p>The 3D view is off (mtrc serve --no-viewer).</p>", 404)
-        if not token_ok(_given_token(request.query_params, request.cookies), served.token):
-            return _forbidden_page()
-        response = HTMLResponse(viewer_client_html(), headers={"Cache-Control": "no-cache"})
-        _set_cookie(response, request, served.token)
-        return response
-
-    @app.websocket("/viewer")
-    async def viewer_socket(websocket: WebSocket) -> None:
-        viewer = served.viewer
-        if viewer is None or not _socket_allowed(websocket, served.token):
-            await websocket.close(code=CLOSE_POLICY)
-            return
-        await relay_viewer(websocket, viewer.ws_url)
-
-    @app.websocket("/ws")
-    async def session_socket(websocket: WebSocket) -> None:
-        hub = served.hub
-        if hub is None or not _socket_allowed(websocket, served.token, cookie=False):
-            await websocket.close(code=CLOSE_POLICY)
-            return
-        await websocket.accept()
-        await _run_session(websocket, hub)
-
-    # the user-study screen: the supervisor's page and its API (docs/study.md)
-    from mtrc.server.study_routes import study_router
-
+    app.include_router(health_router(served))
+    app.include_router(page_router(served, web_dir))
+    app.include_router(tablet_router(served))
+    app.include_router(viewer_router(served))
     app.include_router(
         study_router(
             served,
             web_dir,
-            token_ok=lambda r: token_ok(_given_token(r.query_params, r.cookies), served.token),
-            forbidden=_forbidden_page,
+            token_ok=lambda request: request_ok(request, served.token),
+            forbidden=forbidden_page,
         )
     )
-    app.mount("/static", StaticFiles(directory=web_dir), name="static")
+    app.mount("/static", static_files(web_dir), name="static")
     return app
-
-
-def _set_cookie(response: Response, request: Request, token: str) -> None:
-    response.set_cookie(
-        TOKEN_COOKIE,
-        token,
-        httponly=True,
-        samesite="strict",
-        secure=request.url.scheme == "https",
-    )
-
-
-def _socket_allowed(websocket: WebSocket, token: str, *, cookie: bool = True) -> bool:
-    cookies = websocket.cookies if cookie else {}
-    given = _given_token(websocket.query_params, cookies)
-    if not token_ok(given, token):
-        return False
-    return origin_ok(websocket.headers.get("origin"), websocket.headers.get("host"))
-
-
-async def _run_session(websocket: WebSocket, hub: Hub) -> None:
-    """One session: receive frames until the socket closes (yielding to the loop every
-    ``YIELD_EVERY`` frames); a second task sends."""
-    client = websocket.client
-    remote = f"{client.host}:{client.port}" if client else None
-    session = hub.open(websocket, remote)
-    sender = asyncio.create_task(session.run_sender(), name=f"mtrc-send-{session.number}")
-    close_code: int | None = None
-    reason = ""
-    abnormal = False
-    handled = 0
-    try:
-        while True:
-            frame = await websocket.receive()
-            if frame["type"] == "websocket.disconnect":
-                abnormal = frame.get("code") in NO_CLOSE_FRAME
-                break
-            text = frame.get("text")
-            if text is not None:
-                verdict = hub.receive(session, text)
-            else:
-                verdict = hub.receive(session, frame.get("bytes") or b"", binary=True)
-            if verdict.close_code is not None:
-                close_code, reason = verdict.close_code, verdict.reason
-                break
-            handled += 1
-            if handled % YIELD_EVERY == 0:
-                # queued frames are received without a pause: let the other sessions and the
-                # drive task (the heartbeat watchdog) run, so that one client's backlog never
-                # delays another's heartbeats for long
-                await asyncio.sleep(0)
-    except WebSocketDisconnect:
-        pass
-    except Exception:
-        _log.exception("session %d failed", session.number)
-        close_code = 1011
-    finally:
-        hub.close(session, abnormal=abnormal)
-        sender.cancel()
-        with contextlib.suppress(asyncio.CancelledError, Exception):
-            await sender
-    if close_code is not None:
-        with contextlib.suppress(Exception):
-            await websocket.close(code=close_code, reason=reason)
 
 
 async def _broadcast(served: Served) -> None:
