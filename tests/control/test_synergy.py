@@ -14,23 +14,27 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mtrc.control.synergy import (
+from mtrc.control.abduction import (
     _GEOMETRY,
     CLEARANCE,
-    HAND_TARGET_JOINTS,
-    N_JOINTS,
-    SYNERGY_JOINTS,
-    SYNERGY_TITLES,
-    GraspSynergy,
-    SynergyFileError,
     _pair_clearance,
     default_limits,
     finger_clearance,
-    load_synergy_set,
     model_limits,
+    safe_abduction,
+)
+from mtrc.control.synergy import (
+    HAND_TARGET_JOINTS,
+    SYNERGY_TITLES,
+    GraspSynergy,
+    load_synergy_set,
+)
+from mtrc.control.synergy_files import (
+    N_JOINTS,
+    SYNERGY_JOINTS,
+    SynergyFileError,
     parse_mean,
     parse_vecs,
-    safe_abduction,
 )
 from mtrc.kinematics.description import (
     DISTAL_LENGTH,
