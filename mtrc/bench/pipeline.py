@@ -38,6 +38,8 @@ Figures:
   AxisManager's hand targets changed during the frame) or post a goal (arm); ``target_changes``
   counts the changes of the hand (synergy) or arm (arm) targets during the stream.
 - ``loop_lag_ms`` {p50, p99, max}: a task sleeping 1 ms and measuring how much longer it took.
+- ``state_ms`` {p50, p99, max}: one state broadcast's work: the Runtime's snapshot built and
+  encoded once (``wire.StateFrame``) and completed for one client.
 - ``ik_answers_per_s``: IK answers taken in by the Runtime per second of stream (arm:
   ``ik_answers`` of ``goals_posted`` jobs; a pending job replaced by a newer one is not
   answered). ``rate_hz`` is the frame rate achieved.
@@ -78,7 +80,7 @@ from mtrc.clock import MonotonicClock
 from mtrc.errors import ConfigError, MtrcError
 from mtrc.names import ARM_JOINTS, HAND_JOINTS
 from mtrc.server.drive import RepeatedFailure, drive
-from mtrc.server.wire import json_safe
+from mtrc.server.wire import StateFrame, json_safe
 
 if TYPE_CHECKING:
     from mtrc.config import Settings
@@ -255,6 +257,7 @@ class _Pipeline:
         self.runtime._ik = self.mailbox  # the one seam: the same mailbox, with times
         self.watcher = _TargetWatcher(self.runtime.axes, self.mailbox)
         self.lags: list[tuple[float, float]] = []
+        self.state_costs: list[tuple[float, float]] = []
         self.other_failures: list[str] = []
         self.stopping = False
         self.last_cpu_ms = 0.0
@@ -267,10 +270,14 @@ class _Pipeline:
         await drive(self.runtime, self.clock, RepeatedFailure("Runtime.poll"))
 
     async def broadcast(self) -> None:
-        """The state broadcast's work on the loop: ``state()`` encoded at ``state_hz``."""
+        """The state broadcast's work on the loop at ``state_hz``: the snapshot built and
+        encoded once (``StateFrame``), completed for one client; keeps (time, its cost [ms])."""
         period = 1.0 / self.settings.server.state_hz
         while not self.stopping:
-            json.dumps(self.runtime.state())
+            before = time.perf_counter()
+            StateFrame(self.runtime.state()).for_client("controller", None)
+            after = time.perf_counter()
+            self.state_costs.append((after, (after - before) * 1e3))
             await asyncio.sleep(period)
 
     async def probe(self) -> None:
@@ -442,6 +449,7 @@ class _Pipeline:
         n = len(run.frame_ms)
         seconds = run.end - run.start
         lags = [lag for t, lag in self.lags if run.start <= t <= run.end]
+        state_ms = [cost for t, cost in self.state_costs if run.start <= t <= run.end]
         record: report.Result = {
             "bench": run.bench,
             "solver": SOLVER,
@@ -454,6 +462,7 @@ class _Pipeline:
             "updates": len(run.update_ms),
             "target_changes": changes,
             "loop_lag_ms": report.spread(lags),
+            "state_ms": report.spread(state_ms),
             "ik_answers_per_s": len(answers) / seconds if seconds > 0 else 0.0,
             "goal_to_command_ms": report.spread(goal_to_command or []),
             "ik_solve_ms": report.spread(solve_ms, ("p50", "p99")),
@@ -487,6 +496,8 @@ def _line(r: report.Result) -> str:
     ]
     if "loop_lag_ms" in r:
         parts.append(f"loop lag p99 {_fmt(r['loop_lag_ms']['p99'])}")
+    if "state_ms" in r:
+        parts.append(f"state frame p50 {_fmt(r['state_ms']['p50'])}")
     if r.get("ik_answers_per_s"):
         g2c = r["goal_to_command_ms"]
         parts.append(
