@@ -275,7 +275,7 @@ class _Pipeline:
         period = 1.0 / self.settings.server.state_hz
         while not self.stopping:
             before = time.perf_counter()
-            StateFrame(self.runtime.state()).for_client("controller", None)
+            StateFrame(self.runtime.snapshot()).for_client("controller", None)
             after = time.perf_counter()
             self.state_costs.append((after, (after - before) * 1e3))
             await asyncio.sleep(period)

@@ -208,17 +208,8 @@ async def _broadcast(served: Served) -> None:
             frame = hub.broadcast()
             viewer = served.viewer
             if viewer is not None and (frame is not None or viewer.clients() > 0):
-                fields = frame.fields if frame is not None else runtime.state()
-                joints = fields.get("joints") or {}
-                viewer.offer(
-                    frame_from(
-                        joints.get("names") or names,
-                        joints.get("measured") or (),
-                        joints.get("target"),
-                        names,
-                        fields,
-                    )
-                )
+                snapshot = frame.snapshot if frame is not None else runtime.snapshot()
+                viewer.offer(frame_from(snapshot, names))
             failure.passed()
         except Exception:
             failure.failed()

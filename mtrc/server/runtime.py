@@ -101,7 +101,6 @@ from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
 from mtrc.server.modes import MODE_TABLE, ControlMode, Controls, Emitted, ModeFactory, Robot
 from mtrc.server.notices import Notices, clip_detail, ik_detail
-from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
     PROTOCOL_VERSION,
@@ -122,6 +121,7 @@ from mtrc.touch.protocol import (
     Stop,
     SynergyMessage,
 )
+from mtrc.touch.server_messages import JointsState, SpeedScaleState, StateSnapshot
 
 __all__ = [
     "HEARTBEAT_TIMEOUT_S",
@@ -268,6 +268,11 @@ def load_synergies(
         return load_synergy_set(directory, limits=model_limits(model)), None
     except SynergyFileError as error:
         return {}, f"{NO_SYNERGY_DATA} ({error.detail})"
+
+
+def _known(values: Sequence[float]) -> list[float | None]:
+    """Joint values [rad] with None for NaN (not known yet), as ``state.joints`` has them."""
+    return [None if v != v else v for v in values]  # v != v: NaN
 
 
 def robot_detail(
@@ -804,44 +809,51 @@ class Runtime:
         """The fingertips of direct mapping as replay-output records."""
         return self._fingertips.records()
 
-    def state(self) -> dict[str, Any]:
-        """docs/protocol.md's ``state`` fields but ``role``, ``ack_t`` and ``recording`` (JSON-safe:
-        no NaN; ``robot_detail`` from ``robot_detail``), and
-        the additive ``speed_scale``: ``{value, max}``, the live scale and the configured
-        ceiling (fractions of the axes' maximum speeds); ``notice``: ``{n, detail}``, the
-        latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
+    def snapshot(self) -> StateSnapshot:
+        """This tick's ``state`` (docs/protocol.md) but ``role``, ``ack_t`` and ``recording``,
+        typed: built once per broadcast, encoded once (``wire.StateFrame``) and drawn by the 3D
+        view. Joint values not known yet are None (null on the wire); ``robot_detail`` from
+        ``robot_detail``; the additive ``speed_scale`` ``{value, max}``, the live scale and the
+        configured ceiling (fractions of the axes' maximum speeds); ``notice`` ``{n, detail}``,
+        the latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
         [m]) for the 3D view."""
         snap = self.axes.snapshot()
-        return {
-            "type": "state",
-            "t": self.clock.now() * 1000.0,
-            "robot": snap.status,
-            "robot_detail": robot_detail(
-                snap.status, self.backends, self.clock.now(), self.settings.axes.init_samples
+        now = self.clock.now()
+        target = self._arm.target
+        physics = self._physics()
+        return StateSnapshot(
+            t=now * 1000.0,
+            robot=snap.status,
+            robot_detail=robot_detail(
+                snap.status, self.backends, now, self.settings.axes.init_samples
             ),
-            "initialized": snap.initialized,
-            "interlock": snap.interlock,
-            "mode": self._mode,
-            "joints": {
-                "names": list(snap.names),
-                "target": json_safe(snap.target),
-                "current_target": json_safe(snap.current_target),
-                "measured": json_safe(snap.measured),
-            },
-            "gestures": self.gestures(),
-            "amplitudes": self.amplitudes(),
-            "palm": self.palm(),
-            "palm_yaw": None if self._arm.target is None else self._arm.target.yaw,
-            "plane": self.plane(),
-            "fingertips": self.fingertips(),
-            "ik": self._ik_status,
-            "notice": self._notices.record(),
-            "speed_scale": {
-                "value": self.axes.speed_scale,
-                "max": self.settings.axes.speed_scale,
-            },
-            "scene": None if (physics := self._physics()) is None else physics.scene_state(),
-        }
+            initialized=snap.initialized,
+            interlock=snap.interlock,
+            mode=self._mode,
+            joints=JointsState(
+                names=list(snap.names),
+                target=_known(snap.target),
+                current_target=_known(snap.current_target),
+                measured=_known(snap.measured),
+            ),
+            gestures=self._parser.records(),
+            amplitudes=self._synergy.amplitudes,
+            palm=None if target is None else target.position,
+            palm_yaw=None if target is None else target.yaw,
+            plane=self.plane(),
+            fingertips=self._fingertips.records(),
+            ik=self._ik_status,
+            notice=self._notices.record(),
+            speed_scale=SpeedScaleState(
+                value=self.axes.speed_scale, max=self.settings.axes.speed_scale
+            ),
+            scene=None if physics is None else physics.scene_state(),
+        )
+
+    def state(self) -> dict[str, Any]:
+        """``snapshot()`` as the wire's JSON object (null for NaN), for tests and tools."""
+        fields: dict[str, Any] = self.snapshot().model_dump(mode="json")
+        return fields
 
     def welcome(self) -> dict[str, Any]:
         """docs/protocol.md's ``welcome`` fields but ``role`` and ``viewer_url``. ``synergies`` are

@@ -59,7 +59,7 @@ from mtrc.touch.protocol import (
     decode_frame,
     validate_client_object,
 )
-from mtrc.touch.server_messages import error_frame
+from mtrc.touch.server_messages import StateSnapshot, error_frame
 
 _log = logging.getLogger(__name__)
 
@@ -104,7 +104,7 @@ class RuntimeLike(Protocol):
     def poll(self, now: float) -> None: ...
     def handle(self, message: ClientMessage, now: float) -> None: ...
     def controller_lost(self, now: float) -> None: ...
-    def state(self) -> dict[str, Any]: ...
+    def snapshot(self) -> StateSnapshot: ...
     def welcome(self) -> dict[str, Any]: ...
 
 
@@ -541,7 +541,7 @@ class Hub:
         """The controller is gone (``cause`` in words): the robot stops at once."""
         self._poll(now)
         try:
-            engaged = bool(self.runtime.state().get("interlock"))
+            engaged = self.runtime.snapshot().interlock
         except Exception:
             engaged = False
         try:
@@ -560,7 +560,7 @@ class Hub:
         """Offer every session the current state (one encoding, completed per client)."""
         if not self.sessions:
             return None
-        frame = StateFrame(self.runtime.state())
+        frame = StateFrame(self.runtime.snapshot())
         for session in self.sessions:
             ack = session.ack_t if session.ack_t is None or math.isfinite(session.ack_t) else None
             session.offer_state(frame.for_client(session.role, ack, session.recording()))

@@ -41,6 +41,7 @@ from mtrc.kinematics import description
 from mtrc.kinematics.model import RobotModel
 from mtrc.robot.physics.model import Piece, object_pieces
 from mtrc.scene_settings import SceneSettings
+from mtrc.touch.server_messages import StateSnapshot
 
 _log = logging.getLogger(__name__)
 
@@ -541,55 +542,40 @@ class RobotViewer:
 
 
 def _number(value: float | None) -> float:
-    """A joint value of a ``state`` (null before it is known) as a float (NaN if unknown)."""
+    """A joint value of a snapshot (NaN, or null on the wire, before it is known) as a float."""
     return math.nan if value is None else float(value)
 
 
-def frame_from(
-    names: Sequence[str],
-    measured: Sequence[float | None],
-    target: Sequence[float | None] | None,
-    joint_order: Sequence[str],
-    state: dict[str, Any] | None,
-) -> Frame:
-    """A ``Frame`` from joint lists in ``names`` order (None: not known yet) and a ``state``'s
-    palm, fingertips and scene objects; a joint missing from ``names`` reads NaN (the frame is
-    not shown)."""
+def _joints_in(
+    names: Sequence[str], values: Sequence[float | None], joint_order: Sequence[str]
+) -> tuple[float, ...]:
+    """``values`` (in ``names`` order) in ``joint_order``; a joint missing from ``names`` reads
+    NaN (the frame is not shown). The Runtime's snapshot is in the model's order already."""
+    if len(names) == len(joint_order) and all(
+        a == b for a, b in zip(names, joint_order, strict=True)
+    ):
+        return tuple(_number(v) for v in values)
     index = {name: i for i, name in enumerate(names)}
     order = [index.get(name, -1) for name in joint_order]
+    return tuple(_number(values[i]) if 0 <= i < len(values) else math.nan for i in order)
 
-    def pick(values: Sequence[float | None]) -> tuple[float, ...]:
-        return tuple(_number(values[i]) if 0 <= i < len(values) else math.nan for i in order)
 
-    palm: Vec3 | None = None
-    tips: list[Vec3] = []
-    yaw: float | None = None
-    plane: tuple[Vec3, Vec3, Vec3, Vec3] | None = None
-    if state is not None:
-        raw_yaw = state.get("palm_yaw")
-        yaw = float(raw_yaw) if isinstance(raw_yaw, int | float) else None
-        raw_plane = state.get("plane")
-        if isinstance(raw_plane, list | tuple) and len(raw_plane) == 4:
-            c = [(float(p[0]), float(p[1]), float(p[2])) for p in raw_plane]
-            plane = (c[0], c[1], c[2], c[3])
-    objects: list[tuple[str, Vec3, tuple[float, float, float, float]]] = []
-    if state is not None:
-        for obj in (state.get("scene") or {}).get("objects") or ():
-            p, (qx, qy, qz, qw) = obj["position"], obj["quaternion"]
-            objects.append((str(obj["name"]), (p[0], p[1], p[2]), (qw, qx, qy, qz)))
-        raw_palm = state.get("palm")
-        if raw_palm is not None and len(raw_palm) == 3:
-            palm = (float(raw_palm[0]), float(raw_palm[1]), float(raw_palm[2]))
-        for tip in state.get("fingertips") or ():
-            world = tip.get("world") if isinstance(tip, dict) else None
-            if world is not None and len(world) == 3:
-                tips.append((float(world[0]), float(world[1]), float(world[2])))
+def frame_from(snapshot: StateSnapshot, joint_order: Sequence[str]) -> Frame:
+    """The ``Frame`` of one tick's snapshot (``Runtime.snapshot``): joint values [rad] in
+    ``joint_order``, the palm target and its yaw, the fingertip plane, the fingertips and the
+    scene's objects (quaternions turned from ``xyzw`` to ``wxyz``)."""
+    joints = snapshot.joints
+    objects = tuple(
+        (obj.name, obj.position, (obj.quaternion[3], *obj.quaternion[:3]))
+        for obj in (snapshot.scene.objects if snapshot.scene is not None else ())
+    )
+    plane = snapshot.plane
     return Frame(
-        measured=pick(measured),
-        target=None if target is None else pick(target),
-        palm=palm,
-        fingertips=tuple(tips),
-        palm_yaw=yaw,
-        plane=plane,
-        objects=tuple(objects),
+        measured=_joints_in(joints.names, joints.measured, joint_order),
+        target=_joints_in(joints.names, joints.target, joint_order),
+        palm=snapshot.palm,
+        fingertips=tuple(tip.world for tip in snapshot.fingertips if tip.world is not None),
+        palm_yaw=snapshot.palm_yaw,
+        plane=(plane[0], plane[1], plane[2], plane[3]) if plane and len(plane) == 4 else None,
+        objects=objects,
     )

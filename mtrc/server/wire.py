@@ -2,8 +2,9 @@
 ``json_safe``, the one place where a NaN becomes a JSON ``null`` (``state``, the replay output,
 the benchmark reports).
 
-A ``state`` is encoded once per broadcast and completed per client with its ``role`` and
-``ack_t`` (``StateFrame``), so that many clients cost one encoding.
+A ``state`` is the Runtime's typed snapshot (``mtrc.touch.server_messages.StateSnapshot``),
+encoded once per broadcast and completed per client with its ``role``, ``ack_t`` and
+``recording`` (``StateFrame``), so that many clients cost one encoding.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+from mtrc.touch.server_messages import StateSnapshot
 
 
 def _default(value: Any) -> Any:
@@ -54,16 +57,15 @@ class StateFrame:
     """One ``state`` message, encoded once, completed per client.
 
     Args:
-        fields: the Runtime's ``state()`` (every field but ``role`` and ``ack_t``).
+        snapshot: the Runtime's ``snapshot()`` (every field but ``role``, ``ack_t`` and
+            ``recording``), kept as ``snapshot`` for the 3D view.
     """
 
-    def __init__(self, fields: Mapping[str, Any]) -> None:
-        body = {
-            key: value for key, value in fields.items() if key not in ("role", "ack_t", "recording")
-        }
-        body["type"] = "state"
-        self.fields = body
-        self._head = dumps(body)[:-1]
+    def __init__(self, snapshot: StateSnapshot) -> None:
+        self.snapshot = snapshot
+        # the JSON mode gives null for NaN and lists for tuples; ``dumps`` writes Python's
+        # float repr, as every other server frame
+        self._head = dumps(snapshot.model_dump(mode="json"))[:-1]
 
     def for_client(
         self, role: str, ack_t: float | None, recording: Mapping[str, Any] | None = None

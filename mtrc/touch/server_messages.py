@@ -12,7 +12,7 @@ from typing import Annotated, Literal, TypeAlias
 from pydantic import BaseModel, ConfigDict, Field
 
 from mtrc.errors import MtrcError
-from mtrc.touch.protocol import Mode, Role
+from mtrc.touch.protocol import Role
 
 
 class _ServerModel(BaseModel):
@@ -116,8 +116,17 @@ class SceneState(_ServerModel):
     detail: str | None
 
 
-class State(_ServerModel):
-    """The server's periodic state (<= 30 Hz)."""
+class RecordingState(_ServerModel):
+    """``state.recording``: whether this session is recorded, and why not (a sentence)."""
+
+    on: bool
+    detail: str | None
+
+
+class StateSnapshot(_ServerModel):
+    """One tick's ``state``, the same for every client: every field but ``role``, ``ack_t``
+    and ``recording``, in the wire's order. The Runtime builds one (``Runtime.snapshot``), the
+    hub encodes it once (``mtrc.server.wire.StateFrame``) and the 3D view draws it."""
 
     type: Literal["state"] = "state"
     t: float
@@ -125,28 +134,38 @@ class State(_ServerModel):
     robot: Literal["initializing", "ok", "lost"]
     robot_detail: str | None = None
     """While ``robot`` is not ``ok``: what each backend lacks or reports, as a sentence."""
-    ack_t: float | None
-    """The ``t`` of the last heartbeat from this client [ms]."""
     initialized: bool
     interlock: bool
-    mode: Mode | None
-    role: Role
+    mode: str | None
+    """The active screen, one of ``welcome.modes`` (``Mode`` and any mode a table row adds),
+    None before the first ``mode`` message."""
     joints: JointsState
     gestures: list[GestureRecord]
     amplitudes: tuple[float, float, float]
     palm: tuple[float, float, float] | None
-    fingertips: list[FingertipRecord]
-    ik: IkStatus | None
-    speed_scale: SpeedScaleState
-    """The live speed scale and its ceiling (additive extension of docs/protocol.md)."""
-    notice: Notice | None = None
-    """The latest notice (additive extension)."""
     palm_yaw: float | None = None
     """The palm target's yaw [rad], None without a target (additive extension)."""
     plane: list[tuple[float, float, float]] | None = None
     """The fingertip plane's corners [m, world] on the fingertip screen (additive extension)."""
+    fingertips: list[FingertipRecord]
+    ik: IkStatus | None
+    notice: Notice | None = None
+    """The latest notice (additive extension)."""
+    speed_scale: SpeedScaleState
+    """The live speed scale and its ceiling (additive extension of docs/protocol.md)."""
     scene: SceneState | None = None
     """The physics backend's objects; None on other backends."""
+
+
+class State(StateSnapshot):
+    """The server's periodic state (<= 30 Hz) as one client gets it: the snapshot completed
+    with the client's ``role``, ``ack_t`` and ``recording``."""
+
+    role: Role
+    ack_t: float | None
+    """The ``t`` of the last heartbeat from this client [ms]."""
+    recording: RecordingState | None = None
+    """Whether this session is recorded (absent where the server does not record)."""
 
 
 class ErrorFrame(_ServerModel):

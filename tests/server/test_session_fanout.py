@@ -9,6 +9,7 @@ from typing import Any
 
 from mtrc.server.session import OUTBOX_LIMIT, Hub
 from mtrc.touch.protocol import ClientMessage
+from mtrc.touch.server_messages import JointsState, SpeedScaleState, StateSnapshot
 
 HELLO = '{"type": "hello", "t": 0, "v": 1, "width": 1000, "height": 700, "px_per_mm": 4, "dpr": 1}'
 
@@ -30,9 +31,22 @@ class CountingRuntime:
     def controller_lost(self, now: float) -> None:
         self.lost += 1
 
-    def state(self) -> dict[str, Any]:
+    def snapshot(self) -> StateSnapshot:
         self.n += 1
-        return {"type": "state", "t": float(self.n), "robot": "ok"}
+        return StateSnapshot(
+            t=float(self.n),
+            robot="ok",
+            initialized=True,
+            interlock=False,
+            mode=None,
+            joints=JointsState(names=[], target=[], current_target=[], measured=[]),
+            gestures=[],
+            amplitudes=(0.0, 0.0, 0.0),
+            palm=None,
+            fingertips=[],
+            ik=None,
+            speed_scale=SpeedScaleState(value=1.0, max=1.0),
+        )
 
     def welcome(self) -> dict[str, Any]:
         return {"type": "welcome", "v": 1, "joints": [], "synergies": [], "modes": []}

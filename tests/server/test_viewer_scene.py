@@ -9,6 +9,7 @@ from mtrc.config import load_settings
 from mtrc.kinematics.model import RobotModel
 from mtrc.server.runtime import Runtime
 from mtrc.server.viewer import RobotViewer, frame_from
+from mtrc.touch.server_messages import JointsState, SpeedScaleState, StateSnapshot
 
 
 def test_the_view_draws_the_scene_objects_at_their_physics_poses() -> None:
@@ -23,9 +24,7 @@ def test_the_view_draws_the_scene_objects_at_their_physics_poses() -> None:
         for _ in range(30):
             runtime.poll(clock.advance(0.01))
         state = runtime.state()
-        joints = state["joints"]
-        names = list(model.joint_names)
-        frame = frame_from(joints["names"], joints["measured"], joints["target"], names, state)
+        frame = frame_from(runtime.snapshot(), list(model.joint_names))
         assert [name for name, _, _ in frame.objects] == [o.name for o in settings.scene.objects]
         assert viewer.apply(frame)
         for obj in state["scene"]["objects"]:
@@ -48,7 +47,23 @@ def test_without_scene_poses_no_object_is_shown() -> None:
     viewer.start()
     try:
         names = list(model.joint_names)
-        frame = frame_from(names, [0.0] * len(names), None, names, {"scene": None})
+        zeros: list[float | None] = [0.0] * len(names)
+        snapshot = StateSnapshot(
+            t=0.0,
+            robot="ok",
+            initialized=True,
+            interlock=False,
+            mode=None,
+            joints=JointsState(names=names, target=zeros, current_target=zeros, measured=zeros),
+            gestures=[],
+            amplitudes=(0.0, 0.0, 0.0),
+            palm=None,
+            fingertips=[],
+            ik=None,
+            speed_scale=SpeedScaleState(value=1.0, max=1.0),
+            scene=None,
+        )
+        frame = frame_from(snapshot, names)
         viewer.apply(frame)
         assert frame.objects == ()
         assert not any(node.visible for node in viewer._objects.values())
