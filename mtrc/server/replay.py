@@ -83,8 +83,8 @@ def record(runtime: Runtime, entry: LogEntry) -> dict[str, Any]:
     also ``scene``, the objects' poses (``state.scene``)."""
     assert entry.message is not None
     snap = runtime.axes.snapshot()
-    scene = runtime.state()["scene"]
-    extra = {} if scene is None else {"scene": scene}
+    scene = runtime.snapshot().scene
+    extra = {} if scene is None else {"scene": scene.model_dump(mode="json")}
     return {
         "in": entry.index,
         "t": entry.time_ms,

@@ -59,8 +59,10 @@ def _log_file(served: ServedLike, record_dir: Path) -> str | None:
 
 
 def _scene(served: ServedLike) -> Any:
+    """``state.scene`` as JSON (``{objects, detail}``), None without a physics backend."""
     runtime = served.runtime
-    return None if runtime is None else runtime.state().get("scene")
+    scene = None if runtime is None else runtime.snapshot().scene
+    return None if scene is None else scene.model_dump(mode="json")
 
 
 def study_router(
