@@ -101,6 +101,7 @@ from mtrc.server import oplog
 from mtrc.server.ik_worker import HasFileno, IKMailbox, InlineIK, ProcessIK
 from mtrc.server.modes import MODE_TABLE, ControlMode, Controls, Emitted, ModeFactory, Robot
 from mtrc.server.notices import Notices, clip_detail, ik_detail
+from mtrc.server.wire import json_safe
 from mtrc.touch.parser import GestureEvent, GestureParser
 from mtrc.touch.protocol import (
     PROTOCOL_VERSION,
@@ -268,11 +269,6 @@ def load_synergies(
         return load_synergy_set(directory, limits=model_limits(model)), None
     except SynergyFileError as error:
         return {}, f"{NO_SYNERGY_DATA} ({error.detail})"
-
-
-def _known(values: Sequence[float]) -> list[float | None]:
-    """Joint values [rad] with None for NaN (not known yet), as ``state.joints`` has them."""
-    return [None if v != v else v for v in values]  # v != v: NaN
 
 
 def robot_detail(
@@ -832,9 +828,9 @@ class Runtime:
             mode=self._mode,
             joints=JointsState(
                 names=list(snap.names),
-                target=_known(snap.target),
-                current_target=_known(snap.current_target),
-                measured=_known(snap.measured),
+                target=json_safe(snap.target),
+                current_target=json_safe(snap.current_target),
+                measured=json_safe(snap.measured),
             ),
             gestures=self._parser.records(),
             amplitudes=self._synergy.amplitudes,
