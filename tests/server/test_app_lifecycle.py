@@ -264,16 +264,35 @@ def test_viewer_shows_nothing_until_the_robot_is_measured() -> None:
     then move it, and the same values again are not redrawn."""
     from mtrc.kinematics.model import RobotModel
     from mtrc.server.viewer import frame_from
+    from mtrc.touch.server_messages import JointsState, SpeedScaleState, StateSnapshot
+
+    def snapshot(
+        values: list[float | None], palm: tuple[float, float, float] | None
+    ) -> StateSnapshot:
+        return StateSnapshot(
+            t=0.0,
+            robot="ok" if palm else "initializing",
+            initialized=palm is not None,
+            interlock=False,
+            mode=None,
+            joints=JointsState(names=names, target=values, current_target=values, measured=values),
+            gestures=[],
+            amplitudes=(0.0, 0.0, 0.0),
+            palm=palm,
+            fingertips=[],
+            ik=None,
+            speed_scale=SpeedScaleState(value=1.0, max=1.0),
+        )
 
     model = RobotModel.build()
     viewer = RobotViewer(model, port=0)
     viewer.start()
     try:
         names = list(model.joint_names)
-        unknown = frame_from(names, [None] * len(names), None, names, {"palm": None})
+        unknown = frame_from(snapshot([None] * len(names), None), names)
         assert not viewer.apply(unknown)
-        home = [float(v) for v in model.home()]
-        known = frame_from(names, home, home, names, {"palm": [0.0, -1.2, 1.17]})
+        home: list[float | None] = [float(v) for v in model.home()]
+        known = frame_from(snapshot(home, (0.0, -1.2, 1.17)), names)
         assert viewer.apply(known)
         assert not viewer.apply(known)
     finally:
