@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from starlette.testclient import TestClient
-from test_app_harness import HELLO, Talk, make_app, settings, stopped, targets, ws_url
+from test_app_harness import HELLO, State, Talk, make_app, settings, stopped, targets, ws_url
 
 from mtrc.names import HAND_JOINTS
 from mtrc.server.replay import read_entries, replay_records
@@ -107,10 +107,9 @@ def test_old_logs_are_pruned(tmp_path: Path) -> None:
     assert other.exists()
 
 
-def test_recorded_session_replays_to_the_same_hand_targets(tmp_path: Path) -> None:
-    """A live pinch session's log, replayed by `mtrc replay`'s engine, ends with the same
-    gestures' amplitudes and the same hand targets as the live robot had."""
-    with TestClient(make_app(tmp_path)) as client, client.websocket_connect(ws_url()) as ws:
+def _live_pinch(folder: Path) -> tuple[State, Path]:
+    """A live pinch session in a server recording to ``folder``: its last state and its log."""
+    with TestClient(make_app(folder)) as client, client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
         talk.send({"type": "mode", "mode": "synergy_absolute"})
@@ -133,8 +132,24 @@ def test_recorded_session_replays_to_the_same_hand_targets(tmp_path: Path) -> No
                 }
             )
         live = talk.fresh_state()
-    (log,) = (tmp_path / "logs").glob("session-*.jsonl")
-    *_, last = replay_records(read_entries(log), settings(tmp_path))
+    (log,) = (folder / "logs").glob("session-*.jsonl")
+    return live, log
+
+
+def test_recorded_session_replays_to_the_same_hand_targets(tmp_path: Path) -> None:
+    """A live pinch session's log, replayed by `mtrc replay`'s engine, ends with the same
+    gestures' amplitudes and the same hand targets as the live robot had.
+
+    The session is tried again (at most three times) when the live dead-man fired: on a loaded
+    machine this test's own heartbeats can come late, and the live server then stops the hand
+    at a moment of its clock that the log does not record (replay sees the gap only at the next
+    message), so the two need not agree then; that is the dead-man working, not replay."""
+    for attempt in range(3):
+        live, log = _live_pinch(tmp_path / f"try{attempt}")
+        if live["interlock"]:
+            break
+    assert live["interlock"], "the dead-man fired in each of three tries"
+    *_, last = replay_records(read_entries(log), settings(tmp_path / f"try{attempt}"))
     assert live["amplitudes"] != [0.0, 0.0, 0.0]
     assert last["amplitudes"] == live["amplitudes"]
     assert {n: last["targets"][n] for n in HAND_JOINTS} == {
