@@ -90,7 +90,7 @@ from mtrc.errors import BadMessageError, MtrcError, RefusedError
 from mtrc.kinematics.description import HOME_POSE
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.motion_limits import motion_limits
-from mtrc.names import ARM_JOINTS
+from mtrc.names import ARM_JOINTS, COUPLED_J1
 from mtrc.robot.axes import GROUPS, AxisManager, AxisSpec, Group
 from mtrc.robot.backend import STALE_AFTER_S, RobotBackend, is_stale, sample_age
 from mtrc.robot.bridges.registry import create_backend, group_backends
@@ -864,6 +864,7 @@ class Runtime:
                     "upper": spec.upper,
                     "max_velocity": spec.max_velocity * ceiling,
                     "controllable": spec.controllable,
+                    "coupled_to": COUPLED_J1.get(spec.name),
                 }
                 for spec in self.axes.specs
             ],

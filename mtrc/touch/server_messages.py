@@ -28,6 +28,9 @@ class JointInfo(_ServerModel):
     upper: float
     max_velocity: float
     controllable: bool
+    coupled_to: str | None = None
+    """The joint this one is coupled to on the real hand (a finger's J1 to its J2, Shadow's J0
+    tendon: ``mtrc.names.COUPLED_J1``), else None (additive extension); the page greys it out."""
 
 
 class Welcome(_ServerModel):

@@ -20,7 +20,7 @@ from mtrc.config import load_settings
 from mtrc.errors import MtrcError, RefusedError
 from mtrc.kinematics.description import HOME_PALM_POSITION
 from mtrc.kinematics.model import RobotModel
-from mtrc.names import ALL_JOINTS, ARM_JOINTS
+from mtrc.names import ALL_JOINTS, ARM_JOINTS, COUPLED_J1
 from mtrc.robot.backend import JointSample
 from mtrc.robot.sim import SimulatedRobot
 from mtrc.server.runtime import (
@@ -137,13 +137,15 @@ def _two_fingers(page: Page, size: float = 900.0) -> None:
 
 
 def test_welcome_describes_joints_synergies_and_modes(page: Page) -> None:
-    """``welcome`` lists every joint with its group, limits and speed, the loaded synergies
-    and the screens, and validates as the protocol's Welcome with a role added."""
+    """``welcome`` lists every joint with its group, limits and speed (the coupled J1 joints
+    naming their J2), the loaded synergies and the screens, and validates as the protocol's
+    Welcome with a role added."""
     welcome = page.runtime.welcome()
     Welcome.model_validate({**welcome, "role": "controller"})
     assert [j["name"] for j in welcome["joints"]] == list(ALL_JOINTS)
     assert {j["group"] for j in welcome["joints"][:7]} == {"arm"}
     assert all(j["lower"] < j["upper"] and j["max_velocity"] > 0 for j in welcome["joints"])
+    assert {j["name"]: j["coupled_to"] for j in welcome["joints"] if j["coupled_to"]} == COUPLED_J1
     assert welcome["synergies"] == [f"g{i}" for i in range(1, 9)]
     assert welcome["modes"] == list(MODES)
 
