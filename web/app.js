@@ -5,27 +5,31 @@
 // Every button acts on its own pointer events (press.js), never on `click`, so that a second
 // finger works while one holds the interlock. The interlock button, the status chips and the
 // message line show what the server says, not what the page hopes (docs/protocol.md "The page").
+//
+// What the page knows lives in one state object (state.js: the latest welcome and state, the
+// connection, the operator's choices); the screens, joints and synergies come from the
+// server's `welcome`; every message is built by messages.js.
 
 import { AxesScreen } from "./axes.js";
 import { loadPxPerMm, setupCalibration } from "./calibration.js";
 import { Connection } from "./connection.js";
 import { InterlockButton } from "./interlock.js";
+import { PRESETS, send as build } from "./messages.js";
 import { Overlay } from "./overlay.js";
 import { onPress } from "./press.js";
 import { SceneControl } from "./scene.js";
 import { SpeedControl } from "./speed.js";
+import { initialState } from "./state.js";
 import { Touchpad } from "./touchpad.js";
 import { ViewerPanel } from "./viewer.js";
 import { errorSentence, ikSentence, sentence } from "./words.js";
 
 const $ = (sel) => document.querySelector(sel);
-const MODES = ["synergy_absolute", "synergy_relative", "fingertips", "axes", "arm"];
-const TOUCH_MODES = new Set(["synergy_absolute", "synergy_relative", "fingertips"]);
 const STEP_M = 0.01;
 const JOG_FRACTIONS = [0.1, 0.25, 0.5, 1];
 const MESSAGE_MS = 12000;
 
-const store = {
+const saved = {
   get(key, fallback) {
     try { const v = localStorage.getItem(`mtrc.${key}`); return v === null ? fallback : v; } catch { return fallback; }
   },
@@ -33,34 +37,44 @@ const store = {
 };
 
 const token = new URLSearchParams(location.search).get("token") || "";
-let mode = MODES.includes(store.get("mode")) ? store.get("mode") : "synergy_absolute";
-let synergy = store.get("synergy", "g1");
-let jog = JOG_FRACTIONS.includes(Number(store.get("jog"))) ? Number(store.get("jog")) : 0.25;
-let pxPerMm = loadPxPerMm();
-let lastState = null;
-let firstState = true;
-let messageTimer = 0;
+
+// The screens are the tabs (index.html: `data-mode`, and `data-touch` for a screen on the
+// touch area: `gestures` or `fingertips`, what the overlay draws); the server's
+// `welcome.modes` says which of them it has.
+const tabs = [...document.querySelectorAll("#tabs button")];
+const tabOf = (mode) => tabs.find((tab) => tab.dataset.mode === mode);
+const touchKind = (mode) => (tabOf(mode) && tabOf(mode).dataset.touch) || null;
+const stored = saved.get("mode");
+// Pending timers of the page's own widgets (handles only; no state another module reads).
+const timers = { message: 0, zero: 0, hello: 0, status: 0 };
+const page = initialState({
+  mode: tabOf(stored) ? stored : tabs[0].dataset.mode,
+  synergy: saved.get("synergy", "g1"),
+  jog: JOG_FRACTIONS.includes(Number(saved.get("jog"))) ? Number(saved.get("jog")) : 0.25,
+  pxPerMm: loadPxPerMm(),
+});
 
 // --- parts -----------------------------------------------------------------------------------
 
 const touchpadEl = $("#touchpad");
-const conn = new Connection(token, () => ({
-  ...touchpad.size(),
-  px_per_mm: Math.round(pxPerMm * 1000) / 1000,
-  dpr: Math.min(16, Math.max(0.1, window.devicePixelRatio || 1)),
-}));
+const conn = new Connection(token, (clientId) => build.hello(
+  touchpad.size(),
+  Math.round(page.pxPerMm * 1000) / 1000,
+  Math.min(16, Math.max(0.1, window.devicePixelRatio || 1)),
+  clientId,
+), page);
 const send = (message) => conn.send(message);
-const touchpad = new Touchpad(touchpadEl, (events) => send({ type: "pointers", events }));
+const touchpad = new Touchpad(touchpadEl, (events) => send(build.pointers(events)));
 const overlay = new Overlay($("#overlay"));
 const interlock = new InterlockButton($("#interlock"), send);
-const axes = new AxesScreen($("#axes-grid"), (message) => command(message), () => jog);
+const axes = new AxesScreen($("#axes-grid"), (message) => command(message), () => page.jog);
 const speed = new SpeedControl($("#speed-scale"), $("#speed-value"), (message) => command(message));
 const scene = new SceneControl($("#scene-panel"), $("#scene-reset"), $("#scene-detail"), (message) => command(message));
-const viewer = new ViewerPanel($("#viewer"), $("#viewer-frame"), $("#viewer-off"), $("#btn-viewer"), store);
+const viewer = new ViewerPanel($("#viewer"), $("#viewer-frame"), $("#viewer-off"), $("#btn-viewer"), saved);
 
 /** Send a message only the controller may send, or explain why not. */
 function command(message) {
-  if (conn.role !== "controller") {
+  if (page.role !== "controller") {
     say("This page only watches the robot: press Control to drive it.", "warn");
     return false;
   }
@@ -72,8 +86,8 @@ function say(text, level = "bad") {
   const el = $("#message");
   el.textContent = text;
   el.dataset.level = level;
-  clearTimeout(messageTimer);
-  messageTimer = setTimeout(() => { el.textContent = ""; }, MESSAGE_MS);
+  clearTimeout(timers.message);
+  timers.message = setTimeout(() => { el.textContent = ""; }, MESSAGE_MS);
 }
 
 /** Once the server's interlock is on again, a message that says it is off or dropped (a refused
@@ -82,33 +96,40 @@ function forgetInterlockOff() {
   const el = $("#message");
   if (/interlock (is off|is not engaged|dropped)/i.test(el.textContent)) {
     el.textContent = "";
-    clearTimeout(messageTimer);
+    clearTimeout(timers.message);
   }
 }
 
 // --- screens ---------------------------------------------------------------------------------
 
 function setMode(next, tell = true) {
-  mode = next;
-  store.set("mode", next);
-  for (const tab of document.querySelectorAll("#tabs button")) {
-    tab.setAttribute("aria-selected", String(tab.dataset.mode === next));
-  }
+  page.update({ mode: next });
+  saved.set("mode", next);
+  for (const tab of tabs) tab.setAttribute("aria-selected", String(tab.dataset.mode === next));
   for (const panel of document.querySelectorAll("#side .panel")) {
     if (panel.classList.contains("always")) continue;
     panel.hidden = !panel.dataset.for.split(" ").includes(next);
   }
   document.body.dataset.mode = next;
-  touchpadEl.hidden = !TOUCH_MODES.has(next);
+  touchpadEl.hidden = !touchKind(next);
   $("#axes-screen").hidden = next !== "axes";
   $("#arm-screen").hidden = next !== "arm";
-  if (!TOUCH_MODES.has(next)) touchpad.cancelAll();
+  if (!touchKind(next)) touchpad.cancelAll();
   if (next !== "axes") zeroBar.hidden = true;
-  if (next === "axes" && lastState) axes.update(lastState.joints);
-  if (tell && conn.role === "controller") send({ type: "mode", mode: next });
+  if (next === "axes" && page.state) axes.update(page.state.joints);
+  if (tell && page.role === "controller") send(build.mode(next));
 }
 
-for (const tab of document.querySelectorAll("#tabs button")) onPress(tab, () => setMode(tab.dataset.mode));
+for (const tab of tabs) onPress(tab, () => setMode(tab.dataset.mode));
+
+/** Only the screens the server has (`welcome.modes`) have tabs; a screen it lacks goes. */
+function showModes(modes) {
+  for (const tab of tabs) tab.hidden = !modes.includes(tab.dataset.mode);
+  if (!modes.includes(page.mode)) {
+    const first = tabs.find((tab) => !tab.hidden);
+    if (first) setMode(first.dataset.mode);
+  }
+}
 
 /** A row of choice buttons in `group`; `chosen(value)` on a press; returns `mark(value)`. */
 function choices(group, values, label, chosen) {
@@ -131,51 +152,51 @@ function choices(group, values, label, chosen) {
 // synergy screens
 let markSynergy = () => {};
 function chooseSynergy(name) {
-  synergy = name;
-  store.set("synergy", name);
+  page.update({ synergy: name });
+  saved.set("synergy", name);
   markSynergy(name);
-  command({ type: "synergy", name });
+  command(build.synergy(name));
 }
 for (const button of document.querySelectorAll("[data-preset]")) {
-  onPress(button, () => command({ type: "amplitudes", preset: button.dataset.preset }));
+  if (!PRESETS.includes(button.dataset.preset)) throw new Error(`no preset ${button.dataset.preset}`);
+  onPress(button, () => command(build.amplitudes(button.dataset.preset)));
 }
 
 // fingertip plane and arm steps
 const vector = (text) => text.split(",").map(Number);
 for (const button of document.querySelectorAll("[data-plane]")) {
-  onPress(button, () => command({ type: "plane", offset: vector(button.dataset.plane) }));
+  onPress(button, () => command(build.plane(vector(button.dataset.plane))));
 }
 for (const button of document.querySelectorAll("[data-step]")) {
-  onPress(button, () => command({ type: "arm", step: vector(button.dataset.step).map((v) => Math.sign(v) * STEP_M) }));
+  onPress(button, () => command(build.armStep(vector(button.dataset.step).map((v) => Math.sign(v) * STEP_M))));
 }
-onPress($("#arm-home"), () => command({ type: "arm", home: true }));
+onPress($("#arm-home"), () => command(build.armHome()));
 
 // axes: Stop, All Zero with an inline confirmation (a modal dialog would make the interlock
 // button inert and so release it), the jog speed of + and -
-onPress($("#axes-stop"), () => command({ type: "stop" }));
+onPress($("#axes-stop"), () => command(build.stop()));
 const zeroBar = $("#zero-confirm-bar");
-let zeroTimer = 0;
 onPress($("#axes-zero"), () => {
   zeroBar.hidden = false;
-  clearTimeout(zeroTimer);
-  zeroTimer = setTimeout(() => { zeroBar.hidden = true; }, 10000);
+  clearTimeout(timers.zero);
+  timers.zero = setTimeout(() => { zeroBar.hidden = true; }, 10000);
 });
 onPress($("#zero-cancel"), () => { zeroBar.hidden = true; });
 onPress($("#zero-confirm"), () => {
   zeroBar.hidden = true;
-  command({ type: "all_zero", confirm: true });
+  command(build.allZero());
 });
 const markJog = choices($("#jog"), JOG_FRACTIONS, (f) => `${f * 100} %`, (f) => {
-  jog = f;
-  store.set("jog", String(f));
+  page.update({ jog: f });
+  saved.set("jog", String(f));
   markJog(f);
 });
-markJog(jog);
+markJog(page.jog);
 
 // --- tools -------------------------------------------------------------------------------------
 
 const controlButton = $("#btn-control");
-onPress(controlButton, () => conn.control(conn.role !== "controller"));
+onPress(controlButton, () => conn.control(page.role !== "controller"));
 onPress($("#btn-viewer"), () => viewer.toggle());
 
 // Full screen (browsers allow it only on a user gesture: a touch's pointerup is one) also keeps
@@ -198,7 +219,7 @@ for (const name of ["fullscreenchange", "webkitfullscreenchange"]) {
 }
 
 setupCalibration($("#calibrate-dialog"), $("#btn-calibrate"), (value) => {
-  pxPerMm = value;
+  page.update({ pxPerMm: value });
   conn.hello();
 });
 
@@ -208,24 +229,22 @@ setupCalibration($("#calibrate-dialog"), $("#btn-calibrate"), (value) => {
 // the status line's data-wake-lock: "off" (never asked for), "pending", "held", "released"
 // (let go by the browser), "refused" (the browser said no) or "unavailable" (no Wake Lock API
 // here); a chip says "screen may sleep" when it was asked for and is not held.
-let wakeLock = null;
-let wakeWanted = false;
-let wakeState = "off";
+const wake = { sentinel: null, wanted: false };
 function setWake(state) {
-  wakeState = state;
+  page.update({ wake: state });
   $("#status").dataset.wakeLock = state;
   renderStatus();
 }
 async function keepAwake() {
-  wakeWanted = true;
+  wake.wanted = true;
   if (!("wakeLock" in navigator)) { setWake("unavailable"); return; }
-  if (document.hidden || wakeLock || wakeState === "pending") return;
+  if (document.hidden || wake.sentinel || page.wake === "pending") return;
   setWake("pending");
   try {
     const sentinel = await navigator.wakeLock.request("screen");
-    wakeLock = sentinel;
+    wake.sentinel = sentinel;
     sentinel.addEventListener("release", () => {
-      if (wakeLock === sentinel) wakeLock = null;
+      if (wake.sentinel === sentinel) wake.sentinel = null;
       setWake("released");
     });
     setWake("held");
@@ -242,52 +261,50 @@ interlock.addEventListener("state", (e) => {
   renderStatus();
 });
 document.addEventListener("visibilitychange", () => {
-  if (document.hidden) { touchpad.cancelAll(); axes.stopMoving(); } else if (wakeWanted) keepAwake();
+  if (document.hidden) { touchpad.cancelAll(); axes.stopMoving(); } else if (wake.wanted) keepAwake();
 });
 
-let resizeTimer = 0;
-new ResizeObserver(() => { clearTimeout(resizeTimer); resizeTimer = setTimeout(() => conn.hello(), 150); }).observe(touchpadEl);
+new ResizeObserver(() => {
+  clearTimeout(timers.hello);
+  timers.hello = setTimeout(() => conn.hello(), 150);
+}).observe(touchpadEl);
 
 // --- server messages -----------------------------------------------------------------------
 
-conn.addEventListener("welcome", (e) => {
-  const w = e.detail;
-  if (!w.synergies.includes(synergy)) synergy = w.synergies[0] || "g1";
+page.subscribe("welcome", (w) => {
+  if (!w.synergies.includes(page.synergy)) page.update({ synergy: w.synergies[0] || "g1" });
   markSynergy = choices($("#synergy-select"), w.synergies, (name) => name, chooseSynergy);
-  markSynergy(synergy);
+  markSynergy(page.synergy);
+  showModes(w.modes);
   axes.build(w.joints);
   viewer.setUrl(w.viewer_url);
-  firstState = true;
 });
 
-conn.addEventListener("role", () => {
-  const controller = conn.role === "controller";
+page.subscribe("role", (role) => {
+  const controller = role === "controller";
   controlButton.setAttribute("aria-pressed", String(controller));
   controlButton.textContent = controller ? "Give up control" : "Take control";
   speed.setEnabled(controller);
-  interlock.setController(controller, conn.state === "open" ? "watching only" : "not connected");
+  interlock.setController(controller, page.connection === "open" ? "watching only" : "not connected");
   if (controller) {
-    controlRetries = 0;
-    send({ type: "mode", mode });
-    if (synergy) send({ type: "synergy", name: synergy });
+    controlRetries.count = 0;
+    send(build.mode(page.mode));
+    if (page.synergy) send(build.synergy(page.synergy));
   }
   renderStatus();
 });
 
-conn.addEventListener("state", (e) => {
-  const before = firstState ? null : lastState;
-  lastState = e.detail;
-  firstState = false;
-  interlock.serverState(Boolean(lastState.interlock), lastState.ack_t);
-  showReadouts(lastState);
-  if (mode === "axes") axes.update(lastState.joints);
-  speed.update(lastState.speed_scale);
-  scene.update(lastState.scene);
-  const tips = lastState.fingertips || [];
+page.subscribe("state", (state, { before }) => {
+  interlock.serverState(Boolean(state.interlock), state.ack_t);
+  showReadouts(state);
+  if (page.mode === "axes") axes.update(state.joints);
+  speed.update(state.speed_scale);
+  scene.update(state.scene);
+  const tips = state.fingertips || [];
   overlay.track(tips);
   if (touchpad.down.size === 0) touchpad.forgetLifted(new Set(tips.map((f) => overlay.pointerOf(f))));
-  if (before) tellNews(before, lastState);
-  if (!before || before.interlock !== lastState.interlock || before.robot !== lastState.robot) renderStatus();
+  if (before) tellNews(before, state);
+  if (!before || before.interlock !== state.interlock || before.robot !== state.robot) renderStatus();
 });
 
 /** The read-outs show what the robot does: "not applied" while the interlock is off. */
@@ -319,20 +336,20 @@ function tellNews(before, state) {
   if (state.interlock) forgetInterlockOff(); // last: also a notice that came in this frame
 }
 
-let controlRetries = 0;
+const controlRetries = { count: 0 };
 conn.addEventListener("error", (e) => {
   const err = e.detail;
   say(errorSentence(err), err.code === "not_controller" || err.ref === "control" ? "warn" : "bad");
   // The lease is kept a few seconds for a page that lost its connection: ask again then.
-  if (err.ref === "control" && /try again/.test(err.detail) && controlRetries < 8) {
-    controlRetries += 1;
-    setTimeout(() => { if (conn.wantControl && conn.role !== "controller") conn.control(true); }, 2000);
+  if (err.ref === "control" && /try again/.test(err.detail) && controlRetries.count < 8) {
+    controlRetries.count += 1;
+    setTimeout(() => { if (conn.wantControl && page.role !== "controller") conn.control(true); }, 2000);
   }
 });
-conn.addEventListener("status", () => {
-  if (conn.state !== "open") { touchpad.cancelAll(); interlock.setController(false, "not connected"); }
-  else interlock.setController(conn.role === "controller", "watching only");
-  if (conn.state === "refused") {
+page.subscribe("connection", (connection) => {
+  if (connection !== "open") { touchpad.cancelAll(); interlock.setController(false, "not connected"); }
+  else interlock.setController(page.role === "controller", "watching only");
+  if (connection === "refused") {
     say("This page's pairing token is no longer valid (the server restarted): scan the QR code again.");
   }
   renderStatus();
@@ -348,15 +365,16 @@ function chip(id, text, level, title = "") {
 }
 
 function renderStatus() {
-  const open = conn.state === "open";
+  const open = page.connection === "open";
+  const lastState = page.state;
   const connection = {
     open: ["connected", "ok"],
-    connecting: conn.retries > 0 ? ["disconnected: reconnecting…", "bad"] : ["connecting…", "wait"],
+    connecting: page.retries > 0 ? ["disconnected: reconnecting…", "bad"] : ["connecting…", "wait"],
     closed: ["disconnected: reconnecting…", "bad"],
     refused: ["pairing token no longer valid: scan the QR code again", "bad"],
-  }[conn.state] || [conn.state, "wait"];
+  }[page.connection] || [page.connection, "wait"];
   chip("status-connection", ...connection);
-  const controller = conn.role === "controller";
+  const controller = page.role === "controller";
   chip("status-role", open ? (controller ? "in control" : "watching only") : "–", open ? (controller ? "ok" : "warn") : "wait",
     controller ? "this page drives the robot" : "another page drives the robot, or none: press Control");
   const robot = lastState && open ? lastState.robot : null;
@@ -371,38 +389,38 @@ function renderStatus() {
     off: [interlock.engaged ? "interlock engaging…" : "interlock off", "wait"],
   }[interlock.state] || ["interlock off", "wait"];
   chip("status-interlock", ...lock);
-  const ms = conn.latencyMs;
+  const ms = page.latencyMs;
   const latency = open && ms !== null ? [`${ms.toFixed(0)} ms`, ms <= 100 ? "ok" : ms <= 250 ? "warn" : "bad"] : ["– ms", "wait"];
   chip("status-latency", ...latency, "round trip of the latest heartbeat");
-  const wake = $("#status-wake");
-  wake.hidden = !(wakeWanted && wakeState !== "held" && wakeState !== "pending");
+  $("#status-wake").hidden = !(wake.wanted && page.wake !== "held" && page.wake !== "pending");
   const bad = connection[1] === "bad" || (lastState && open && lastState.robot !== "ok");
   $("#status").classList.toggle("bad", Boolean(bad));
 }
 
 // --- one loop per animation frame: heartbeats, touches, overlay ------------------------------
 
-let lastStatus = 0;
 function frame(now) {
   interlock.beat(now);
   touchpad.flush(conn.buffered() > 32768);
-  if (TOUCH_MODES.has(mode)) overlay.draw(mode, touchpad.last, lastState);
-  if (now - lastStatus > 250) { renderStatus(); lastStatus = now; }
+  const kind = touchKind(page.mode);
+  if (kind) overlay.draw(kind, touchpad.last, page.state);
+  if (now - timers.status > 250) { renderStatus(); timers.status = now; }
   requestAnimationFrame(frame);
 }
 
-setMode(mode, false);
+setMode(page.mode, false);
 conn.open();
 requestAnimationFrame(frame);
 
 // For scripts and browser tests: read-only views of the page's state.
 window.mtrc = {
-  get state() { return lastState; },
-  get role() { return conn.role; },
-  get mode() { return mode; },
-  get latencyMs() { return conn.latencyMs; },
-  get connection() { return conn.state; },
-  get wakeLock() { return wakeState; },
+  get state() { return page.state; },
+  get welcome() { return page.welcome; },
+  get role() { return page.role; },
+  get mode() { return page.mode; },
+  get latencyMs() { return page.latencyMs; },
+  get connection() { return page.connection; },
+  get wakeLock() { return page.wake; },
   get interlock() { return interlock.state; },
   // for web/task.js (user studies): a trial's screen and settings, as the operator's own
   // tab press and messages would set them (so the session's log records them)

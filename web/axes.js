@@ -2,10 +2,12 @@
 // (degrees), the background coloured by the tracking error |measured - target|: green up to
 // 0.5 deg, yellow up to 2.5 deg, red beyond. Holding + or - moves the axis at constant speed
 // (`axis {joint, velocity}`), letting go sends velocity 0; the buttons follow their own
-// pointer events, so they work while another finger holds the interlock. Coupled J1 joints
-// are greyed out.
+// pointer events, so they work while another finger holds the interlock. The joints come from
+// the server's `welcome`: one coupled to another on the real hand (`coupled_to`, a finger's J1)
+// or not controllable is greyed out.
 
-export const COUPLED = new Set(["FFJ1", "MFJ1", "RFJ1", "LFJ1"]);
+import { send } from "./messages.js";
+
 const DEG = 180 / Math.PI;
 
 /** The colour class for a tracking error [deg]. */
@@ -35,7 +37,7 @@ export class AxesScreen {
     this.grid.replaceChildren();
     this.widgets.clear();
     for (const joint of joints) {
-      const coupled = COUPLED.has(joint.name) || joint.controllable === false;
+      const coupled = joint.coupled_to != null || joint.controllable === false;
       const el = document.createElement("div");
       el.className = "axis unknown" + (coupled ? " coupled" : "");
       el.dataset.testid = `axis-${joint.name}`;
@@ -68,7 +70,7 @@ export class AxesScreen {
       try { button.setPointerCapture(e.pointerId); } catch { /* gone */ }
       button.classList.add("pressed");
       if (this.moving && this.moving !== joint.name) this.stopMoving();
-      if (this.send({ type: "axis", joint: joint.name, velocity: sign * joint.max_velocity * this.jogFraction() })) {
+      if (this.send(send.axis(joint.name, sign * joint.max_velocity * this.jogFraction()))) {
         this.moving = joint.name;
       }
     };
@@ -78,7 +80,7 @@ export class AxesScreen {
       button.classList.remove("pressed");
       if (this.moving !== joint.name) return;
       this.moving = null;
-      this.send({ type: "axis", joint: joint.name, velocity: 0 });
+      this.send(send.axis(joint.name, 0));
     };
     button.addEventListener("pointerdown", start, { passive: false });
     button.addEventListener("pointerup", stop);
@@ -91,7 +93,7 @@ export class AxesScreen {
   /** Stop a constant-speed move in progress (interlock released, page hidden). */
   stopMoving() {
     if (this.moving) {
-      this.send({ type: "axis", joint: this.moving, velocity: 0 });
+      this.send(send.axis(this.moving, 0));
       this.moving = null;
     }
   }

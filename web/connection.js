@@ -5,27 +5,30 @@
 // A socket that closes before it ever opened, or with 1008 before the welcome, may have been
 // refused for its token (a server restarted with a new one): the page asks
 // `GET /token-check?token=...` (200 valid, 403 not) and, when the token is no longer valid,
-// stops reconnecting (`state` "refused") instead of trying for ever.
+// stops reconnecting (`connection` "refused") instead of trying for ever.
+//
+// The connection's status, the lease, the latency and the latest frames go into the page's
+// state object (state.js); `error` frames, which are news rather than state, are events.
+
+import { readFrame, send } from "./messages.js";
 
 const RETRY_MS = [300, 700, 1500, 3000];
 
 export class Connection extends EventTarget {
   /**
    * @param {string} token the pairing token
-   * @param {() => object} helloFields returns width, height, px_per_mm, dpr of the touch area
+   * @param {() => object} helloMessage returns the `hello` message (messages.js `send.hello`)
+   *   for a client id
+   * @param {import("./state.js").PageState} page the page's state object
    */
-  constructor(token, helloFields) {
+  constructor(token, helloMessage, page) {
     super();
     this.token = token;
-    this.helloFields = helloFields;
+    this.helloMessage = helloMessage;
+    this.page = page;
     this.clientId = Connection.clientId();
     this.ws = null;
-    this.state = "connecting"; // connecting | open | closed | refused (the token is not valid)
-    this.welcome = null;
-    this.role = "observer";
     this.wantControl = true;
-    this.latencyMs = null;
-    this.retries = 0;
   }
 
   /** A random id per page session, kept across reloads of this tab (sessionStorage). */
@@ -48,37 +51,30 @@ export class Connection extends EventTarget {
   }
 
   open() {
-    this.state = "connecting";
-    this._emit("status");
+    this.page.update({ connection: "connecting" });
     const ws = new WebSocket(this.url());
     this.ws = ws;
     let opened = false;
     ws.onopen = () => {
       opened = true;
-      this.retries = 0;
-      this.state = "open";
+      this.page.update({ retries: 0, connection: "open" });
       this.hello(true);
-      if (this.wantControl) this.send({ type: "control", take: true });
-      this._emit("status");
+      if (this.wantControl) this.send(send.control(true));
     };
     ws.onmessage = (event) => this._onMessage(event.data);
     ws.onclose = (event) => {
       if (this.ws !== ws) return;
       this.ws = null;
-      this.role = "observer";
-      this.state = "closed";
-      this._emit("status");
-      this._emit("role");
+      this.page.update({ connection: "closed", role: "observer" });
       const suspicious = !opened || (event.code === 1008 && !this._welcomed);
       this._welcomed = false;
       (suspicious ? this.tokenValid() : Promise.resolve(true)).then((valid) => {
         if (valid === false) {
-          this.state = "refused";
-          this._emit("status");
+          this.page.update({ connection: "refused" });
           return; // a new pairing is needed: scan the QR code again
         }
-        const delay = RETRY_MS[Math.min(this.retries, RETRY_MS.length - 1)];
-        this.retries += 1;
+        const delay = RETRY_MS[Math.min(this.page.retries, RETRY_MS.length - 1)];
+        this.page.update({ retries: this.page.retries + 1 });
         this.retryAt = performance.now() + delay;
         setTimeout(() => this.open(), delay);
       });
@@ -113,16 +109,16 @@ export class Connection extends EventTarget {
   /** The touch geometry: on connecting, and again when it changed (resize, calibration);
    * the server starts gestures afresh on each hello. */
   hello(force = false) {
-    const fields = this.helloFields();
-    const key = JSON.stringify(fields);
+    const message = this.helloMessage(this.clientId);
+    const key = JSON.stringify(message);
     if (!force && key === this._lastHello) return;
-    if (this.send({ type: "hello", v: 1, ...fields, client_id: this.clientId })) this._lastHello = key;
+    if (this.send(message)) this._lastHello = key;
   }
 
   /** Ask for (true) or give up (false) the controller lease. */
   control(take) {
     this.wantControl = take;
-    this.send({ type: "control", take });
+    this.send(send.control(take));
   }
 
   /** Bytes waiting in the socket's send buffer (no backpressure in the WebSocket API). */
@@ -131,29 +127,23 @@ export class Connection extends EventTarget {
   }
 
   _onMessage(data) {
-    let message;
-    try { message = JSON.parse(data); } catch { return; }
-    if (message.type === "welcome") {
-      this.welcome = message;
+    const frame = readFrame(data);
+    if (!frame) return;
+    if (frame.type === "welcome") {
       this._welcomed = true;
-      this._emit("welcome", message);
-    } else if (message.type === "state") {
+      this._fresh = true; // the next state has no state before it to tell news against
+      this.page.update({ welcome: frame });
+    } else if (frame.type === "state") {
       // Round trip of the newest heartbeat: measured on the first state that echoes it.
-      if (typeof message.ack_t === "number" && message.ack_t !== this._lastAck) {
-        this._lastAck = message.ack_t;
-        this.latencyMs = Math.max(0, performance.now() - message.ack_t);
+      if (typeof frame.ack_t === "number" && frame.ack_t !== this._lastAck) {
+        this._lastAck = frame.ack_t;
+        this.page.update({ latencyMs: Math.max(0, performance.now() - frame.ack_t) });
       }
-      if (message.role !== this.role) {
-        this.role = message.role;
-        this._emit("role");
-      }
-      this._emit("state", message);
-    } else if (message.type === "error") {
-      this._emit("error", message);
+      this.page.update({ role: frame.role });
+      this.page.update({ before: this._fresh ? null : this.page.state, state: frame });
+      this._fresh = false;
+    } else if (frame.type === "error") {
+      this.dispatchEvent(new CustomEvent("error", { detail: frame }));
     }
-  }
-
-  _emit(name, detail) {
-    this.dispatchEvent(new CustomEvent(name, { detail }));
   }
 }

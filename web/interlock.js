@@ -12,6 +12,8 @@
 // Only states that the server sent after it took the press count: the press is followed by a
 // heartbeat, and a state whose `ack_t` is at least that heartbeat's `t` came after both.
 
+import { send } from "./messages.js";
+
 const HELD_EVERY_MS = 50;
 const IDLE_EVERY_MS = 500; // for the latency read-out only
 const CONFIRM_MS = 1000; // a press the server has not confirmed by then counts as dropped
@@ -74,8 +76,8 @@ export class InterlockButton extends EventTarget {
     this.held = holder;
     this.confirmed = false;
     this.pressedAt = performance.now();
-    this.send({ type: "interlock", engaged: true });
-    const t = this.send({ type: "heartbeat" });
+    this.send(send.interlock(true));
+    const t = this.send(send.heartbeat());
     this.pressT = typeof t === "number" ? t : null;
     this.lastBeat = performance.now();
     this._show();
@@ -85,7 +87,7 @@ export class InterlockButton extends EventTarget {
   release() {
     if (this.held === null) return;
     this.held = null;
-    this.send({ type: "interlock", engaged: false });
+    this.send(send.interlock(false));
     this._show();
     this.dispatchEvent(new CustomEvent("release"));
   }
@@ -114,7 +116,7 @@ export class InterlockButton extends EventTarget {
   beat(now = performance.now()) {
     const every = this.held !== null ? HELD_EVERY_MS : IDLE_EVERY_MS;
     if (now - this.lastBeat >= every * 0.8) {
-      if (this.send({ type: "heartbeat" })) this.lastBeat = now;
+      if (this.send(send.heartbeat())) this.lastBeat = now;
     }
   }
 

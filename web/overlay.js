@@ -48,19 +48,20 @@ export class Overlay {
   }
 
   /**
-   * @param {string} mode the active screen
+   * @param {string} kind what the active screen shows on the touch area: `gestures` (the
+   *   synergy screens) or `fingertips` (index.html's tab `data-touch`)
    * @param {Map<number, {x, y, down}>} pointers local pointer positions
    * @param {object|null} state the latest server state
    */
-  draw(mode, pointers, state) {
+  draw(kind, pointers, state) {
     this._fit();
     const ctx = this.ctx;
     ctx.clearRect(0, 0, this.w, this.h);
-    if (mode === "synergy_absolute" || mode === "synergy_relative") {
+    if (kind === "gestures") {
       this._cross();
       this._gestures(state ? state.gestures || [] : [], pointers);
       for (const p of pointers.values()) if (p.down) this._pointer(p, "#e0302a", true);
-    } else if (mode === "fingertips") {
+    } else if (kind === "fingertips") {
       this._fingertips(state ? state.fingertips || [] : [], pointers);
     }
   }

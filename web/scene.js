@@ -4,6 +4,7 @@
 // as the server says so. The button acts on its own pointer events (press.js), so it works
 // while another finger holds the interlock; a reset needs no interlock (it moves no robot).
 
+import { send as build } from "./messages.js";
 import { onPress } from "./press.js";
 
 export class SceneControl {
@@ -17,7 +18,7 @@ export class SceneControl {
     this.panel = panel;
     this.line = line;
     this.panel.hidden = true;
-    onPress(button, () => send({ type: "scene_reset" }));
+    onPress(button, () => send(build.sceneReset()));
   }
 
   /** Show the scene part of a `state` frame (`scene` null: no scene, the panel hides). */

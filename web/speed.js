@@ -4,6 +4,7 @@
 // shows the live value, so every page shows the same; slowing down works with the interlock
 // released. Observers see the buttons disabled.
 
+import { send } from "./messages.js";
 import { onPress } from "./press.js";
 
 export const FRACTIONS = [0.1, 0.25, 0.5, 1];
@@ -36,7 +37,7 @@ export class SpeedControl {
   /** Ask for `fraction` of the configured maximum (exactly the maximum for 1). */
   choose(fraction) {
     if (!this.max) return;
-    this.send({ type: "speed_scale", value: fraction === 1 ? this.max : this.max * fraction });
+    this.send(send.speedScale(fraction === 1 ? this.max : this.max * fraction));
   }
 
   /** Only the controller may change the scale. */

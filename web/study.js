@@ -2,6 +2,7 @@
 // enroll and choose participants, start / stop / abort trials, mark outcomes, write notes,
 // and watch the tablet live (a websocket observer: it never asks for the controller lease).
 
+import { readFrame, send } from "./messages.js";
 import { onPress } from "./press.js";
 
 const token = new URLSearchParams(location.search).get("token") || "";
@@ -171,13 +172,13 @@ function watch() {
   const scheme = location.protocol === "https:" ? "wss" : "ws";
   const ws = new WebSocket(`${scheme}://${location.host}/ws?token=${encodeURIComponent(token)}`);
   ws.onopen = () => {
-    ws.send(JSON.stringify({ type: "hello", t: performance.now(), v: 1, width: innerWidth,
-      height: innerHeight, px_per_mm: 4, dpr: devicePixelRatio || 1 }));
+    const hello = send.hello({ width: innerWidth, height: innerHeight }, 4, devicePixelRatio || 1);
+    ws.send(JSON.stringify({ ...hello, t: performance.now() }));
     chip("live-connection", "watching the tablet", "ok");
   };
   ws.onmessage = (event) => {
-    const frame = JSON.parse(event.data);
-    if (frame.type === "state") live(frame);
+    const frame = readFrame(event.data);
+    if (frame && frame.type === "state") live(frame);
   };
   ws.onclose = () => {
     chip("live-connection", "tablet view lost: reconnecting", "warn");

@@ -5,6 +5,7 @@
 // its 15 pairs, one tap each) and the plan's questions. A trial that
 // starts switches the tablet to its condition's screen and settings.
 
+import { send } from "./messages.js";
 import { onPress } from "./press.js";
 
 const token = new URLSearchParams(location.search).get("token") || "";
@@ -164,8 +165,8 @@ function applyCondition(task) {
   appliedTrial = task.trial;
   if (page.mode !== task.mode) page.showScreen(task.mode);
   const settings = task.settings || {};
-  if (settings.synergy) page.send({ type: "synergy", name: settings.synergy });
-  if (settings.speed_scale) page.send({ type: "speed_scale", value: settings.speed_scale });
+  if (settings.synergy) page.send(send.synergy(settings.synergy));
+  if (settings.speed_scale) page.send(send.speedScale(settings.speed_scale));
 }
 
 async function poll() {

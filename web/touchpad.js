@@ -3,6 +3,8 @@
 // touch area, origin top-left. The positions of pointers are kept for the overlay, lifted ones
 // too (the fingertip screen draws them hollow).
 
+import { pointerEvent } from "./messages.js";
+
 const MAX_DOWN = 10;
 const MAX_EVENTS = 200;
 
@@ -54,7 +56,7 @@ export class Touchpad {
     const p = this._xy(e);
     this.down.set(e.pointerId, p);
     this.last.set(e.pointerId, { ...p, down: true });
-    this.queue.push({ id: e.pointerId, phase: "down", ...p });
+    this.queue.push(pointerEvent(e.pointerId, "down", p));
   }
 
   _move(e) {
@@ -65,7 +67,7 @@ export class Touchpad {
       const p = this._xy(s);
       this.down.set(e.pointerId, p);
       this.last.set(e.pointerId, { ...p, down: true });
-      this.queue.push({ id: e.pointerId, phase: "move", ...p });
+      this.queue.push(pointerEvent(e.pointerId, "move", p));
     }
   }
 
@@ -74,13 +76,13 @@ export class Touchpad {
     const p = this._xy(e);
     this.down.delete(e.pointerId);
     this.last.set(e.pointerId, { ...p, down: false });
-    this.queue.push({ id: e.pointerId, phase, ...p });
+    this.queue.push(pointerEvent(e.pointerId, phase, p));
   }
 
   /** Every pointer still down is cancelled (the page is hidden or the socket dropped). */
   cancelAll() {
     for (const [id, p] of this.down) {
-      this.queue.push({ id, phase: "cancel", ...p });
+      this.queue.push(pointerEvent(id, "cancel", p));
       this.last.set(id, { ...p, down: false });
     }
     this.down.clear();
