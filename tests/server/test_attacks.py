@@ -250,8 +250,14 @@ def test_a_hung_ik_worker_is_reported_and_replaced_and_the_arm_follows_again(
     with on_uvicorn(app) as port, page_on(port, TOKEN) as page:
         page.take_control()
         page.engage()
-        page.send("arm", step=[0.0, 0.0, -0.01])  # the worker process starts up meanwhile
-        page.wait_state(lambda s: s["ik"] is not None, "a first IK answer", timeout=4 * WAIT_S)
+
+        def answered() -> bool:  # a step now and then (the worker starts up meanwhile)
+            if page.state is not None and not page.state["interlock"]:
+                page.send("interlock", engaged=True)  # a loaded machine may trip it
+            page.send("arm", step=[0.0, 0.0, -0.01])
+            return wait_for(lambda: (page.state or {}).get("ik") is not None, timeout=5.0)
+
+        assert wait_for(answered, timeout=4 * WAIT_S), "never a first IK answer"
         (worker,) = _ik_workers()
         try:
             os.kill(worker, signal.SIGSTOP)
