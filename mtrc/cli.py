@@ -65,6 +65,10 @@ def _urdf(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.suite == "arm-reach":
+        from mtrc.bench.arm_reach import main as bench_arm_reach
+
+        return bench_arm_reach(quick=args.quick, json_out=args.json)
     if args.suite == "ik-cost":
         from mtrc.bench.ik_cost import main as bench_ik_cost
 
@@ -249,7 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
     replay.set_defaults(run=_replay)
 
     bench = verbs.add_parser("bench", help="measure IK and pipeline performance")
-    bench.add_argument("suite", choices=["ik", "ik-cost", "pipeline", "page", "physics"])
+    bench.add_argument(
+        "suite", choices=["ik", "ik-cost", "arm-reach", "pipeline", "page", "physics"]
+    )
     bench.add_argument("--quick", action="store_true", help="a short run (< 60 s)")
     bench.add_argument("--json", type=Path, help="write the results as JSON")
     bench.add_argument("--samples", type=int, help=argparse.SUPPRESS)  # override every count

@@ -105,6 +105,9 @@ class ArmSettings(_Section):
     elbow_margin_deg: float = Field(10.0, ge=0.0, le=60.0)
     """Yaw choice: a palm yaw is used only if the arm reaches it with the elbow (A3) this far
     inside its limit [deg]."""
+    palm_cone_deg: float = Field(10.0, ge=0.0, le=30.0)
+    """Where no level palm reaches a palm target at its yaw, the arm's IK asks for the palm
+    normal within this angle of world down instead, the yaw free [deg] (a cone goal)."""
 
     @field_validator("safe_box")
     @classmethod

@@ -12,12 +12,20 @@ and the yaw range. Tele-op steps move it by 1 cm (``arm`` message ``step``); ``h
 to (0, y_min, z_max) with yaw 0 (seed 5.5.2).
 
 Requests: IK for the arm joints only (``joints`` = the seven arm joints, the hand held at its
-targets), seeded with the current joint targets (where the robot is heading), a pose goal for
-the ``palm`` (position and palm-down orientation turned by the yaw), a minimal-displacement
-goal, ``avoid_collisions``, and the work budget ``arm.ik_timeout_s``.
+targets), seeded with the current joint targets (where the robot is heading), a position goal
+for the ``palm`` and direction goals (``direction_goals``): where a level palm reaches the
+position at the yaw (``palm_yaw.feasible_yaws``, no elbow margin), the palm normal exactly down
+and the fingers (palm +z) exactly along the yaw's horizontal direction (a palm-down pose, solved
+in closed form: ``mtrc.kinematics.arm_start``); where it does not, a cone goal instead: the palm
+normal within ``arm.palm_cone_deg`` (10 deg) of world down, the yaw free (the solver tries the
+cone's centre first, then tilts the palm as little as its local search needs). Then a
+minimal-displacement goal, ``avoid_collisions``, and the work budget ``arm.ik_timeout_s``.
+(A cone everywhere was tried first: within the legs' jump window it let the solver tilt the
+palm 2-3 degrees where a level answer lay just outside the window.)
 
-The yaw is chosen by ``mtrc.control.palm_yaw.choose_yaw``; goal ids, legs, checks and retries
-are ``mtrc.control.goal_tracker.GoalTracker``'s.
+The yaw is the commanded one, turned by ``mtrc.control.palm_yaw.choose_yaw`` to the nearest
+yaw a level palm reaches; goal ids, legs, checks and retries are
+``mtrc.control.goal_tracker.GoalTracker``'s.
 """
 
 from __future__ import annotations
@@ -38,14 +46,15 @@ from mtrc.control.goal_tracker import (
     leg_towards,
 )
 from mtrc.control.mapping import YAW_RANGE, Box, PalmTarget, Range, home_palm
-from mtrc.control.palm_yaw import ArmGeometry, choose_yaw, palm_down_quaternion, palm_yaw
-from mtrc.kinematics.description import HOME_POSE
+from mtrc.control.palm_yaw import ArmGeometry, choose_yaw, feasible_yaws, palm_yaw
+from mtrc.kinematics.description import HOME_POSE, PALM_NORMAL_IN_PALM
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.request import (
+    DirectionGoalSpec,
     IKErrorCode,
     IKRequest,
     IKResponse,
-    PoseGoalSpec,
+    PositionGoalSpec,
     Tolerance,
 )
 from mtrc.names import ARM_JOINTS, PALM_LINK
@@ -53,7 +62,10 @@ from mtrc.names import ARM_JOINTS, PALM_LINK
 FloatArray = npt.NDArray[np.float64]
 
 ARM_TOLERANCE: Final = Tolerance(position=1e-4, orientation=1e-3)
-"""The palm goal's tolerances: 0.1 mm [m], 0.06 deg [rad]."""
+"""The palm goal's tolerances: 0.1 mm [m], 0.06 deg [rad] (outside a cone)."""
+FINGERS_IN_PALM: Final = (0.0, 0.0, 1.0)
+"""The fingers' direction in the palm frame (its +z; ``palm_yaw``)."""
+DOWN: Final = (0.0, 0.0, -1.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -84,6 +96,7 @@ class CartesianArm(GoalTracker):
         self.geometry = ArmGeometry.from_model(model)
         self.margin = math.radians(settings.elbow_margin_deg)
         self.timeout = float(settings.ik_timeout_s)
+        self.cone = math.radians(settings.palm_cone_deg)
         self._target: PalmTarget | None = None
         self._home = False
 
@@ -178,20 +191,37 @@ class CartesianArm(GoalTracker):
     def request(
         self, position: Sequence[float], yaw: float, seed: Mapping[str, float]
     ) -> IKRequest:
-        """The IK request putting the palm at ``position`` [m] palm down with ``yaw`` [rad],
-        moving the arm joints only, from ``seed`` [rad]."""
+        """The IK request putting the palm at ``position`` [m] level with its fingers along
+        ``yaw`` [rad]; where no level palm reaches ``position`` at ``yaw``, its normal within
+        ``cone`` of down instead, the yaw free; the arm joints only, from ``seed`` [rad]."""
+        point = (float(position[0]), float(position[1]), float(position[2]))
+        level = bool(feasible_yaws(self.geometry, point, [yaw], 0.0)[0])
+        normal = DirectionGoalSpec(
+            link=PALM_LINK,
+            axis=PALM_NORMAL_IN_PALM,
+            direction=DOWN,
+            max_angle=0.0 if level else self.cone,
+        )
+        if not level:
+            return self._palm_request(point, [normal], seed)
+        fingers = DirectionGoalSpec(
+            link=PALM_LINK, axis=FINGERS_IN_PALM, direction=(math.sin(yaw), -math.cos(yaw), 0.0)
+        )
+        return self._palm_request(point, [normal, fingers], seed)
+
+    def _palm_request(
+        self,
+        point: tuple[float, float, float],
+        directions: list[DirectionGoalSpec],
+        seed: Mapping[str, float],
+    ) -> IKRequest:
         return IKRequest(
             joints=list(ARM_JOINTS),
             seed=dict(seed),
             timeout=self.timeout,
             tolerance=ARM_TOLERANCE,
-            pose_goals=[
-                PoseGoalSpec(
-                    link=PALM_LINK,
-                    position=(float(position[0]), float(position[1]), float(position[2])),
-                    orientation=palm_down_quaternion(yaw),
-                )
-            ],
+            position_goals=[PositionGoalSpec(link=PALM_LINK, position=point)],
+            direction_goals=directions,
             minimal_displacement=MINIMAL_DISPLACEMENT,
             avoid_collisions=True,
         )

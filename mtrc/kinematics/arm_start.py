@@ -7,6 +7,14 @@ fixed placement in the flange frame, so the goal fixes the flange pose, and
 ``ArmClosedForm`` gives every arm configuration reaching it within the variables' limits (the
 request's narrowed ones too), nearest the start first.
 
+A request whose goals are all on one carried frame, one position goal and direction (cone)
+goals (the Cartesian arm's palm: position, palm normal within a cone of down, fingers along the
+yaw), qualifies too, with a pose made of it (``_aligned``): the goal's position and the start's
+rotation of that frame turned, goal by goal, by the least rotation that points each goal's axis
+exactly along its direction (the cone's centre). Where the arm reaches that pose (a level palm)
+the answer is exact and keeps it; where not, the local search starts from the candidate nearest
+to it and uses the cone's freedom (a tilted palm).
+
 - If that pose goal is the only goal and the arm joints the only variables, each candidate is
   an exact answer: ``ArmStarts.candidates`` gives them (at most ``TRIES`` distinct ones, so
   that a colliding one can be passed over; retry ``r`` of a request skips the first ``r``,
@@ -21,13 +29,14 @@ is left. It is pure numpy without random numbers, so answers stay the same bit f
 
 from __future__ import annotations
 
+import math
 from typing import Final
 
 import numpy as np
 import pinocchio as pin
 
 from mtrc.kinematics.arm_closed_form import ArmClosedForm
-from mtrc.kinematics.goals import Array, PoseGoal
+from mtrc.kinematics.goals import Array, DirectionGoal, PoseGoal, PositionGoal
 from mtrc.kinematics.model import RobotModel
 from mtrc.kinematics.problem import IndexArray, Problem
 from mtrc.names import ARM_JOINTS, FLANGE_LINK
@@ -70,17 +79,17 @@ class ArmStarts:
         is an exact answer); None if the problem does not qualify, the pose is out of reach or
         the budget cannot pay for it. Charges the closed form to the budget."""
         where = self._arm_positions(problem)
-        goal = self._pose_goal(problem)
+        goal = self._pose_goal(problem, x) if where is not None else None
         if where is None or goal is None:
             return None
-        pose_goal, frame = goal
+        (goal_position, goal_rotation), frame, whole = goal
         lower, upper = problem.variables.lower, problem.variables.upper
         found, exact, start = np.zeros((0, 7)), False, x
         for carriage in self._carriages(problem, x):
             if problem.budget - problem.evaluations < problem.closed_form_evaluations:
                 break
             problem.charge(problem.closed_form_evaluations)
-            target = pin.SE3(pose_goal.rotation, pose_goal.position)
+            target = pin.SE3(goal_rotation, goal_position)
             if frame != self._flange:
                 pm, pd = self._pm, self._data
                 pin.framesForwardKinematics(pm, pd, problem.to_q(carriage))
@@ -98,7 +107,7 @@ class ArmStarts:
         xs[:, where] = found
         if exact and problem.pulls:  # the secondary goals choose the arm angle
             xs = xs[np.argsort(problem.secondary_costs(xs), kind="stable")]
-        only = exact and problem.n == len(ARM_JOINTS) and len(problem.goals) == 1
+        only = exact and problem.n == len(ARM_JOINTS) and whole
         skip = problem.retry if exact else 0  # a retry asks for another answer: a later one
         distinct = _distinct(xs, (TRIES if only else 1) + skip)
         chosen = distinct[min(skip, len(distinct) - 1) :]
@@ -131,12 +140,50 @@ class ArmStarts:
         out: IndexArray = where
         return out
 
-    def _pose_goal(self, problem: Problem) -> tuple[PoseGoal, int] | None:
-        """The first pose goal on a frame the flange carries, with its frame id."""
+    def _pose_goal(
+        self, problem: Problem, x: Array
+    ) -> tuple[tuple[Array, Array], int, bool] | None:
+        """The target pose (position [m], rotation, world) of the first pose goal on a frame
+        the flange carries, else of a position goal with direction goals on one such frame
+        (``_aligned`` at the start ``x``); its frame id; and whether it is every goal."""
         for goal, frame in problem.goal_frames:
             if isinstance(goal, PoseGoal) and frame in self._carried:
-                return goal, frame
-        return None
+                return (goal.position, goal.rotation), frame, len(problem.goals) == 1
+        frames = {frame for _, frame in problem.goal_frames}
+        positions = [g for g in problem.goals if isinstance(g, PositionGoal)]
+        directions = [g for g in problem.goals if isinstance(g, DirectionGoal)]
+        if len(frames) != 1 or len(positions) != 1 or not directions:
+            return None
+        frame = next(iter(frames))
+        if frame not in self._carried or len(positions) + len(directions) != len(problem.goals):
+            return None
+        pin.framesForwardKinematics(self._pm, self._data, problem.to_q(x))
+        rotation = _aligned(np.array(self._data.oMf[frame].rotation), directions)
+        return (positions[0].target, rotation), frame, True
+
+
+def _aligned(rotation: Array, goals: list[DirectionGoal]) -> Array:
+    """``rotation`` (frame to world) turned, for each goal in order, by the least rotation
+    that points the goal's axis exactly along its direction (the centre of its cone)."""
+    out = rotation
+    for goal in goals:
+        v = out @ goal.axis
+        cross = np.cross(v, goal.direction)
+        sine, cosine = float(np.linalg.norm(cross)), float(v @ goal.direction)
+        if sine < 1e-12:
+            if cosine > 0.0:
+                continue
+            cross, sine = _perpendicular(v), 1.0  # opposite: a half turn about any normal
+        out = pin.exp3(cross / sine * math.atan2(sine, cosine)) @ out
+    return out
+
+
+def _perpendicular(v: Array) -> Array:
+    """A unit vector perpendicular to the unit vector ``v``."""
+    other = np.array([1.0, 0.0, 0.0]) if abs(float(v[0])) < 0.9 else np.array([0.0, 1.0, 0.0])
+    w = np.cross(v, other)
+    out: Array = w / np.linalg.norm(w)
+    return out
 
 
 def _distinct(found: Array, limit: int) -> list[Array]:

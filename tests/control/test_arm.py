@@ -4,6 +4,7 @@ bypasses the jump rule only with the interlock held."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -30,9 +31,9 @@ from mtrc.kinematics.description import (
     SAFE_BOX,
 )
 from mtrc.kinematics.model import RobotModel
-from mtrc.kinematics.request import IKResponse
+from mtrc.kinematics.request import IKRequest, IKResponse
 from mtrc.kinematics.solver import IKSolver
-from mtrc.names import ARM_JOINTS
+from mtrc.names import ALL_JOINTS, ARM_JOINTS
 
 MAX_JUMP = math.radians(15.0)
 
@@ -237,7 +238,7 @@ def test_legs_wait_for_the_arm_to_arrive(model: RobotModel, solver: IKSolver) ->
     q = model.home()
     job = arm.move_to(PalmTarget(0.2, -1.0, 1.1), _state(q))
     assert job is not None
-    leg = np.array(job.request.pose_goals[0].position)
+    leg = np.array(job.request.position_goals[0].position)
     assert np.linalg.norm(leg - np.array(HOME_PALM_POSITION)) == pytest.approx(0.02, abs=1e-9)
     decision = arm.judge(IKAnswer(job, solver.solve(job.request, job.retry, job.limits)), _state(q))
     assert decision.targets is not None
@@ -449,3 +450,60 @@ def test_a_legs_ik_may_move_the_arm_only_within_the_jump_window(model: RobotMode
         assert low == pytest.approx(q[i] - reach) and high == pytest.approx(q[i] + reach)
     home = _arm(model).go_home(state)
     assert home is not None and home.limits is None
+
+
+TILTED_ONLY = PalmTarget(-0.192, -1.293, 0.955, -0.82)
+"""A palm target beyond the seed's box (a user's wider ``arm.safe_box``) that no level palm
+reaches at any yaw, but a palm tilted a few degrees does."""
+WIDE_BOX = ((-0.35, 0.55), (-1.35, -0.65), (0.9, 1.32))
+
+
+def test_a_target_no_level_palm_reaches_is_reached_tilted_within_the_cone(
+    model: RobotModel, solver: IKSolver
+) -> None:
+    """The arm asks for the palm normal within ``arm.palm_cone_deg`` (10 deg) of down: a target
+    that a level palm cannot reach at any yaw (a palm-down pose request with a large budget
+    fails at every 5 degrees of yaw) is reached within 1 mm, the palm tilted no more than the
+    cone; the arm asking for a level palm (cone 0) gets no closer than 1 mm."""
+    for yaw in np.linspace(-math.pi / 2, math.pi / 2, 37):
+        level = IKRequest(
+            joints=list(ARM_JOINTS),
+            seed=dict(zip(ALL_JOINTS, model.home().tolist(), strict=True)),
+            timeout=0.05,
+            pose_goals=[
+                {
+                    "link": "palm",
+                    "position": TILTED_ONLY.position,
+                    "orientation": palm_down_quaternion(float(yaw)),
+                }
+            ],
+        )
+        assert not solver.solve(level).ok
+    results = {}
+    for cone in (0.0, 10.0):
+        arm = _arm(model, arm={"safe_box": WIDE_BOX, "palm_cone_deg": cone})
+        q, _, _ = _drive(arm, solver, model.home(), functools.partial(arm.move_to, TILTED_ONLY))
+        position = _palm(model, q)[0]
+        results[cone] = (float(np.linalg.norm(position - np.array(TILTED_ONLY.position))), q)
+    assert results[0.0][0] > 1e-3
+    distance, q = results[10.0]
+    assert distance < 1e-3
+    assert 0.1 < math.degrees(palm_tilt(model.frame_pose(q, "palm")[1])) <= 10.0 + 0.06
+    assert not model.in_collision(q)
+
+
+def test_the_palm_stays_level_where_a_level_palm_reaches(
+    model: RobotModel, solver: IKSolver
+) -> None:
+    """Inside the seed's box the cone is not used: 1 cm steps across the box's front keep the
+    palm level to 0.01 degree and the fingers at the commanded yaw."""
+    arm = _arm(model)
+    q, _, _ = _drive(
+        arm, solver, model.home(), lambda s: arm.move_to(PalmTarget(0.3, -1.1, 1.1, 0.3), s)
+    )
+    for _ in range(10):
+        q, _, _ = _drive(arm, solver, q, lambda s: arm.step([-0.01, 0.0, 0.0], s))
+        rotation = _palm(model, q)[1]
+        assert math.degrees(palm_tilt(rotation)) < 0.01
+        assert arm.target is not None
+        assert palm_yaw(rotation) == pytest.approx(arm.target.yaw, abs=1e-3)
