@@ -13,7 +13,8 @@ chosen yaw, what the arm asked for before the cone (a palm pose goal).
 
 Figures per cone: ``success_rate`` (reached), ``level_reachable`` (targets where some yaw
 admits a level palm, ``palm_yaw.feasible_yaws`` without a margin), ``max_tilt_deg`` of the
-reached palms, and ``time_ms`` per solve (wall). Targets are the same for every cone.
+reached palms, ``time_ms`` per solve (wall) and ``cpu_ms`` (the thread's CPU time). Targets are
+the same for every cone.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ WIDEN_M: Final = 0.15
 """How far the targets' box extends beyond the seed's safe box on every side [m]."""
 SAMPLES: Final = 300
 QUICK_SAMPLES: Final = 60
-CONES_DEG: Final = (0.0, 10.0)
+CONES_DEG: Final = (0.0, 10.0, 20.0)
+"""Cone angles tried [deg]: 0 (level), the default ``arm.palm_cone_deg``, and twice it."""
 REACHED_M: Final = 1e-3
 """A palm within this of its target [m] has reached it."""
 MAX_ANSWERS: Final = 400
@@ -69,21 +71,21 @@ def widened_box() -> tuple[tuple[float, float], ...]:
 
 def drive(
     arm: CartesianArm, solver: IKSolver, target: PalmTarget
-) -> tuple[np.ndarray, list[float]]:
+) -> tuple[np.ndarray, list[tuple[float, float]]]:
     """Drive ``target`` from home on an ideal robot: the final joints [rad] and each solve's
-    wall time [ms]."""
+    (wall, CPU) time [ms]."""
     q = arm.model.home()
     state = RobotState(q.copy(), q.copy(), True)
     job = arm.move_to(target, state)
-    times: list[float] = []
+    times: list[tuple[float, float]] = []
     for _ in range(MAX_ANSWERS):
         if job is None:
             job = arm.poll(state)
             if job is None:
                 break
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         response = solver.solve(job.request, job.retry, job.limits)
-        times.append((time.perf_counter() - t0) * 1e3)
+        times.append(((time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3))
         decision = arm.judge(IKAnswer(job, response), state)
         if decision.targets is not None:
             q = q.copy()
@@ -104,7 +106,9 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     results = []
     for cone in CONES_DEG:
         settings = load_settings(arm={"safe_box": box, "palm_cone_deg": cone}).arm
-        reached, tilts, times, level = 0, [], [], 0
+        reached, level = 0, 0
+        tilts: list[float] = []
+        times: list[tuple[float, float]] = []
         for target in goals:
             arm = CartesianArm(model, settings)
             level += bool(feasible_yaws(arm.geometry, target.position, yaws, 0.0).any())
@@ -116,7 +120,7 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
             if near and tilt <= math.radians(cone) + 1e-3:
                 reached += 1
                 tilts.append(math.degrees(tilt))
-        t = np.array(times)
+        t, cpu = np.array([w for w, _ in times]), np.array([c for _, c in times])
         results.append(
             {
                 "bench": f"arm_reach_cone_{cone:g}deg",
@@ -132,6 +136,11 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
                     "p99": float(np.percentile(t, 99)),
                     "max": float(t.max()),
                 },
+                "cpu_ms": {
+                    "p50": float(np.percentile(cpu, 50)),
+                    "p99": float(np.percentile(cpu, 99)),
+                    "max": float(cpu.max()),
+                },
             }
         )
     return results
@@ -141,12 +150,13 @@ def main(quick: bool = False, json_out: Path | None = None) -> int:
     """Run, print a line per cone, optionally write the JSON (docs/protocol.md)."""
     results = run(quick)
     for r in results:
-        t = r["time_ms"]
+        t, c = r["time_ms"], r["cpu_ms"]
         print(
             f"{r['bench']}: n={r['n']} reached {100 * r['success_rate']:.1f} % "
             f"(a level palm reaches {100 * r['level_reachable']:.1f} %), "
             f"tilt <= {r['max_tilt_deg']:.2f} deg; {r['solves']} solves, "
-            f"p50 {t['p50']:.3f} ms p99 {t['p99']:.3f} ms"
+            f"wall p50 {t['p50']:.3f} / p99 {t['p99']:.3f} ms, "
+            f"CPU p50 {c['p50']:.3f} / p99 {c['p99']:.3f} ms"
         )
     if json_out is not None:
         machine = {"python": platform.python_version(), "machine": platform.machine()}

@@ -168,7 +168,7 @@ def _aligned(rotation: Array, goals: list[DirectionGoal]) -> Array:
     out = rotation
     for goal in goals:
         v = out @ goal.axis
-        cross = np.cross(v, goal.direction)
+        cross = _cross(v, goal.direction)
         sine, cosine = float(np.linalg.norm(cross)), float(v @ goal.direction)
         if sine < 1e-12:
             if cosine > 0.0:
@@ -178,10 +178,17 @@ def _aligned(rotation: Array, goals: list[DirectionGoal]) -> Array:
     return out
 
 
+def _cross(a: Array, b: Array) -> Array:
+    """``a x b`` of two 3-vectors (``np.cross`` costs about 0.1 ms of Python)."""
+    ax, ay, az = a.tolist()
+    bx, by, bz = b.tolist()
+    return np.array((ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx))
+
+
 def _perpendicular(v: Array) -> Array:
     """A unit vector perpendicular to the unit vector ``v``."""
     other = np.array([1.0, 0.0, 0.0]) if abs(float(v[0])) < 0.9 else np.array([0.0, 1.0, 0.0])
-    w = np.cross(v, other)
+    w = _cross(v, other)
     out: Array = w / np.linalg.norm(w)
     return out
 
