@@ -642,3 +642,48 @@ def test_direction_goal_with_a_zero_axis_is_refused() -> None:
         goal = {"link": "palm", "axis": [0, -1, 0], "direction": [0, 0, -1], field: [0, 0, 0]}
         with pytest.raises(ValidationError):
             IKRequest.model_validate({"direction_goals": [goal]})
+
+
+@pytest.mark.parametrize(
+    ("position", "yaw"),
+    [((0.0, -1.1, 1.1), 0.0), ((0.3, -0.9, 1.06), 0.6), ((-0.15, -1.0, 1.1), -0.4)],
+)
+def test_a_level_palm_asked_by_direction_goals_is_solved_in_closed_form(
+    model: RobotModel, solver: IKSolver, position: tuple[float, float, float], yaw: float
+) -> None:
+    """The arm control's palm request (palm position, normal exactly down, fingers exactly
+    along the yaw) is answered as the same palm pose asked directly: level to 1e-9 rad, on the
+    fingers' yaw, at the pose request's joints, within a handful of evaluations."""
+    seed = dict(HOME_POSE)
+    fingers = [float(np.sin(yaw)), float(-np.cos(yaw)), 0.0]
+    by_directions = _solve(
+        solver,
+        joints=list(ARM_JOINTS),
+        seed=seed,
+        position_goals=[{"link": "palm", "position": list(position)}],
+        direction_goals=[
+            {"link": "palm", "axis": [0.0, -1.0, 0.0], "direction": [0.0, 0.0, -1.0]},
+            {"link": "palm", "axis": [0.0, 0.0, 1.0], "direction": fingers},
+        ],
+    )
+    turn = pin.Quaternion(pin.AngleAxis(yaw, np.array([0.0, 0.0, 1.0])))
+    down = pin.Quaternion(np.array(PALM_DOWN_QUATERNION))  # coefficients x, y, z, w
+    by_pose = _solve(
+        solver,
+        joints=list(ARM_JOINTS),
+        seed=seed,
+        pose_goals=[
+            {
+                "link": "palm",
+                "position": list(position),
+                "orientation": _quaternion((turn * down).matrix()),
+            }
+        ],
+    )
+    assert by_directions.ok and by_pose.ok
+    assert by_directions.evaluations is not None and by_directions.evaluations <= 10
+    p, R = model.frame_pose(_q(model, by_directions), "palm")
+    assert np.linalg.norm(p - np.array(position)) < 1e-9
+    assert float(R[:, 1] @ np.array([0.0, 0.0, 1.0])) == pytest.approx(1.0, abs=1e-12)
+    assert np.allclose(R[:, 2], fingers, atol=1e-9)
+    assert np.allclose(_q(model, by_directions), _q(model, by_pose), atol=1e-7)
