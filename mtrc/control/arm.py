@@ -17,8 +17,8 @@ for the ``palm`` and direction goals (``direction_goals``): where a level palm r
 position at the yaw (``palm_yaw.feasible_yaws``, no elbow margin), the palm normal exactly down
 and the fingers (palm +z) exactly along the yaw's horizontal direction (a palm-down pose, solved
 in closed form: ``mtrc.kinematics.arm_start``); where it does not, a cone goal instead: the palm
-normal within ``arm.palm_cone_deg`` (10 deg) of world down, the yaw free (the solver tries the
-cone's centre first, then tilts the palm as little as its local search needs). Then a
+normal within ``arm.palm_cone_deg`` (10 deg) of world down, the yaw free (the solver's local
+search from the seed, which tilts the palm no more than it needs). Then a
 minimal-displacement goal, ``avoid_collisions``, and the work budget ``arm.ik_timeout_s``.
 (A cone everywhere was tried first: within the legs' jump window it let the solver tilt the
 palm 2-3 degrees where a level answer lay just outside the window.)

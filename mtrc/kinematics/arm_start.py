@@ -7,13 +7,14 @@ fixed placement in the flange frame, so the goal fixes the flange pose, and
 ``ArmClosedForm`` gives every arm configuration reaching it within the variables' limits (the
 request's narrowed ones too), nearest the start first.
 
-A request whose goals are all on one carried frame, one position goal and direction (cone)
-goals (the Cartesian arm's palm: position, palm normal within a cone of down, fingers along the
-yaw), qualifies too, with a pose made of it (``_aligned``): the goal's position and the start's
-rotation of that frame turned, goal by goal, by the least rotation that points each goal's axis
-exactly along its direction (the cone's centre). Where the arm reaches that pose (a level palm)
-the answer is exact and keeps it; where not, the local search starts from the candidate nearest
-to it and uses the cone's freedom (a tilted palm).
+A request whose goals are all on one carried frame, one position goal and exact direction
+goals (``max_angle`` 0; the Cartesian arm's level palm: position, palm normal down, fingers
+along the yaw), qualifies too, with a pose made of it (``_aligned``): the goal's position and
+the start's rotation of that frame turned, goal by goal, by the least rotation that points each
+goal's axis along its direction. Where the directions fix the rotation (two axes), the answer is
+exact; where not (one axis), the free turn is the start's, so the exact answers are those
+nearest it. Cones (``max_angle`` > 0) are left to the local search: trying the cone's centre
+first cost ``palm_cone`` about 0.5 ms of CPU at the median and won one target in 300.
 
 - If that pose goal is the only goal and the arm joints the only variables, each candidate is
   an exact answer: ``ArmStarts.candidates`` gives them (at most ``TRIES`` distinct ones, so
@@ -154,6 +155,8 @@ class ArmStarts:
         directions = [g for g in problem.goals if isinstance(g, DirectionGoal)]
         if len(frames) != 1 or len(positions) != 1 or not directions:
             return None
+        if any(d.max_angle > 0.0 for d in directions):
+            return None  # a cone: the local search meets it sooner than a pose at its centre
         frame = next(iter(frames))
         if frame not in self._carried or len(positions) + len(directions) != len(problem.goals):
             return None
