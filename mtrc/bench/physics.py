@@ -7,12 +7,13 @@ five 2 ms steps, read every joint and every object's pose. Two sessions:
 - ``busy`` (``physics_rtf``): the fingers and thumb close and open (0.5 Hz), the wrist flexes
   the fingertips down to the objects' height and A1 swings the hand across the table (0.2 Hz);
   the hand brushes an object now and then, the objects mostly rest.
-- ``grasp`` (``physics_grasp_rtf``): the joint commands of the golden bottle grasp
-  (``tests/logs/grasp_bottle.replay.jsonl``, its records' current targets, each held until the
-  next record), once through (24 s, also with ``--quick``): the arm comes over the standing
+- ``grasp`` (``physics_grasp_rtf``): the joint commands of the golden bottle grasp, each held
+  until the next, once through (24 s, also with ``--quick``): the arm comes over the standing
   bottle, g1 closes on it, the palm lifts it 7 cm and holds it, so three fingertips press on
-  an object that is carried. Only where the repository's tests are at hand (not in the docker
-  image).
+  an object that is carried. The commands are package data (``grasp_bottle_commands.json``,
+  the current targets of ``tests/logs/grasp_bottle.replay.jsonl``'s records, written from that
+  golden by ``tests/logs/make_logs.py``, which also checks that they still agree), so the
+  session runs wherever mtrc is installed, the docker image included.
 
 Figures per session: ``real_time_factor`` (simulated time / wall time), ``cpu_real_time_factor``
 (/ this process's CPU time, what the physics costs on a machine shared with others),
@@ -30,6 +31,7 @@ import json
 import math
 import os
 import time
+from importlib import resources
 from pathlib import Path
 from typing import Any, Final
 
@@ -44,10 +46,8 @@ __all__ = ["BENCH", "benchmark", "main"]
 
 BENCH: Final = "physics_rtf"
 GRASP_BENCH: Final = "physics_grasp_rtf"
-GRASP_LOG: Final = (
-    Path(__file__).resolve().parents[2] / "tests" / "logs" / "grasp_bottle.replay.jsonl"
-)
-"""The golden bottle grasp's replay output (in a repository checkout)."""
+GRASP_COMMANDS: Final = "grasp_bottle_commands.json"
+"""The golden bottle grasp's joint commands, a file of this package (module docstring)."""
 SOLVER: Final = "mujoco"
 GOAL_RTF: Final = 5.0
 FULL_S: Final = 60.0
@@ -66,14 +66,43 @@ def commands(t: float) -> dict[str, float]:
     return out
 
 
-def grasp_commands(path: Path = GRASP_LOG) -> list[tuple[int, dict[str, float]]]:
-    """The golden grasp's commands: (sample index, every joint's current target [rad]) per
-    record of its replay output, the samples counted from its first record."""
-    records = [json.loads(line) for line in path.read_text().splitlines()]
+def grasp_commands_file(replay_output: str) -> str:
+    """The text of the package's grasp commands file (``GRASP_COMMANDS``) for a golden grasp's
+    replay output (JSON lines, docs/protocol.md "Replay output"): one line per record whose
+    current targets differ from the previous record's (the last record always), each
+    ``[sample index counted from the first record, [target per joint in "joints" order] rad]``.
+    A record equal to the one before only holds what is held already, so leaving it out
+    changes nothing."""
+    records = [json.loads(line) for line in replay_output.splitlines()]
+    joints = list(records[0]["current_targets"])
     t0 = records[0]["t"]
-    return [
-        (round((r["t"] - t0) / (SAMPLE_S * 1000.0)), dict(r["current_targets"])) for r in records
-    ]
+    lines: list[str] = []
+    before: list[float] | None = None
+    for i, record in enumerate(records):
+        targets = [float(record["current_targets"][joint]) for joint in joints]
+        if targets == before and i != len(records) - 1:
+            continue
+        sample = round((record["t"] - t0) / (SAMPLE_S * 1000.0))
+        lines.append(json.dumps([sample, targets]))
+        before = targets
+    head = {"source": "tests/logs/grasp_bottle.replay.jsonl", "sample_s": SAMPLE_S}
+    return (
+        json.dumps({**head, "joints": joints})[:-1]
+        + ', "samples": [\n'
+        + ",\n".join(lines)
+        + "\n]}\n"
+    )
+
+
+def grasp_commands(text: str | None = None) -> list[tuple[int, dict[str, float]]]:
+    """The golden grasp's commands: (sample index, every joint's current target [rad]), from
+    the package's file (or from ``text``, such a file's content)."""
+    if text is None:
+        text = resources.files("mtrc.bench").joinpath(GRASP_COMMANDS).read_text()
+    data = json.loads(text)
+    joints: list[str] = data["joints"]
+    samples: list[tuple[int, list[float]]] = data["samples"]
+    return [(int(k), dict(zip(joints, targets, strict=True))) for k, targets in samples]
 
 
 def _robot_touches_object(world: PhysicsWorld, objects: frozenset[int]) -> bool:
@@ -164,10 +193,8 @@ def main(quick: bool = False, json_out: Path | None = None) -> int:
     load_before = os.getloadavg()
     started = time.perf_counter()
     seconds = QUICK_S if quick else FULL_S
-    records = [benchmark(seconds)]
-    if GRASP_LOG.exists():
-        grasp = grasp_commands()
-        records.append(benchmark((grasp[-1][0] + 1) * SAMPLE_S, "grasp", grasp))
+    grasp = grasp_commands()
+    records = [benchmark(seconds), benchmark((grasp[-1][0] + 1) * SAMPLE_S, "grasp", grasp)]
     machine = report.machine(
         {
             "quick": quick,
@@ -178,8 +205,6 @@ def main(quick: bool = False, json_out: Path | None = None) -> int:
     )
     for record in records:
         print(_line(record))
-    if not GRASP_LOG.exists():
-        print(f"{GRASP_BENCH}: not run ({GRASP_LOG.name} is not here: no repository checkout)")
     print(
         f"{machine['cpu']}, {machine['cores']} cores, load {machine['load_average_before']} "
         f"before, {machine['load_average_after']} after"

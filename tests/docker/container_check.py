@@ -249,10 +249,11 @@ def test_unwritable_log_mount_stops_the_start_with_one_line(stack: Stack) -> Non
 
 def test_the_physics_backend_steps_headless_in_the_image(stack: Stack) -> None:
     """The image's mujoco steps the robot and the five objects without a display or GL
-    libraries: `mtrc bench physics --quick` in a container runs its busy session (the golden
-    grasp is not in the image: no tests there) and says so."""
+    libraries: `mtrc bench physics --quick` in a container runs its busy session and the golden
+    bottle grasp (its commands are package data), which lifts the bottle."""
     out = run(
         ["docker", "run", "--rm", "--entrypoint", "mtrc", IMAGE, "bench", "physics", "--quick"]
     )
     assert "physics_rtf: 1000 samples (10 s simulated, 31 joints, 5 objects" in out, out
-    assert "physics_grasp_rtf: not run" in out, out
+    grasp = re.search(r"physics_grasp_rtf: .* lifted (\d+\.\d) cm\)", out)
+    assert grasp is not None and float(grasp.group(1)) >= 5.0, out

@@ -12,6 +12,9 @@ interlock is held. The goldens ``NAME.replay.jsonl`` are the output of ``mtrc re
 ``synthetic_synergies.py``), or with ``--config NAME.toml`` where that file exists (its header
 line names it as ``config``).
 ``malformed.jsonl`` has no golden: replaying it must fail naming its line 4.
+The bottle grasp's golden also gives ``mtrc bench physics`` its grasp session: its joint
+commands are written to the package file ``mtrc/bench/grasp_bottle_commands.json`` (and
+compared with it by ``--check``).
 """
 
 from __future__ import annotations
@@ -627,7 +630,25 @@ def main(argv: Sequence[str]) -> int:
         else:
             golden.write_text(output)
             print(f"wrote {log.name} ({len(text.splitlines())} lines), {golden.name}")
+        if name == "grasp_bottle":
+            failures += _bench_commands(output, check)
     return 1 if failures else 0
+
+
+def _bench_commands(grasp_bottle_output: str, check: bool) -> int:
+    """Write (or with ``check`` compare) ``mtrc bench physics``'s grasp commands, taken from
+    the bottle grasp's golden output; the number of files that differ."""
+    from mtrc.bench import physics
+
+    path = HERE.parents[1] / "mtrc" / "bench" / physics.GRASP_COMMANDS
+    text = physics.grasp_commands_file(grasp_bottle_output)
+    if not check:
+        path.write_text(text)
+        print(f"wrote {path.name}")
+    elif path.read_text() != text:
+        print(f"{path.name}: differs from the grasp_bottle golden's commands")
+        return 1
+    return 0
 
 
 if __name__ == "__main__":

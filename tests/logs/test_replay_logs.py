@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from mtrc.bench import physics
 from mtrc.cli import main
 from mtrc.config import load_settings
 from mtrc.control.palm_yaw import palm_tilt
@@ -116,6 +117,22 @@ def test_there_are_at_least_ten_logs_covering_every_mode_and_message() -> None:
     assert set(CLIENT_MESSAGE_TYPES) <= kinds
     assert "invalid" in kinds
     assert modes == set(MODES)
+
+
+def test_the_physics_bench_grasps_with_the_golden_bottle_grasp() -> None:
+    """``mtrc bench physics``'s grasp session holds, sample by sample, the current targets of
+    the bottle grasp's golden (its package file is what ``make_logs.py`` writes from it)."""
+    golden = (HERE / "grasp_bottle.replay.jsonl").read_text()
+    records = [json.loads(line) for line in golden.splitlines()]
+    expected = {round((r["t"] - records[0]["t"]) / 10.0): r["current_targets"] for r in records}
+    held: dict[str, float] = {}
+    schedule = dict(physics.grasp_commands())
+    assert max(schedule) == max(expected)
+    for sample in range(max(expected) + 1):
+        held = schedule.get(sample, held)
+        if sample in expected:
+            assert held == expected[sample], f"sample {sample}"
+    assert physics.grasp_commands(physics.grasp_commands_file(golden)) == physics.grasp_commands()
 
 
 @pytest.mark.parametrize("log", GOLDEN, ids=lambda p: p.stem)
