@@ -14,11 +14,14 @@ class MtrcError(Exception):
 
     Attributes:
         code: a short machine-readable code, as used in the websocket ``error`` frame.
+        cause: for a refusal a page acts on, why, machine-readable (the ``error`` frame's
+            ``cause``: ``interlock_off``, ``braking``), else None.
         detail: a sentence a person can act on.
         data: structured fields describing the failure.
     """
 
     code = "error"
+    cause: str | None = None
 
     def __init__(self, detail: str, **data: Any) -> None:
         super().__init__(detail)

@@ -81,21 +81,28 @@ function command(message) {
   return send(message);
 }
 
-/** Show `text` in the message line (`level`: info, warn or bad). */
-function say(text, level = "bad") {
+/** Interlock causes (`cause` of an `error` frame or of `state.notice`, and the page's own
+ * drop message): a message shown for one of them is no longer true once the interlock is on. */
+const INTERLOCK_CAUSES = new Set(["interlock_off", "interlock_dropped"]);
+
+/** Show `text` in the message line (`level`: info, warn or bad; `cause` why, if the server or
+ * the page gave one). */
+function say(text, level = "bad", cause = null) {
   const el = $("#message");
   el.textContent = text;
   el.dataset.level = level;
+  el.dataset.cause = cause || "";
   clearTimeout(timers.message);
-  timers.message = setTimeout(() => { el.textContent = ""; }, MESSAGE_MS);
+  timers.message = setTimeout(() => { el.textContent = ""; el.dataset.cause = ""; }, MESSAGE_MS);
 }
 
-/** Once the server's interlock is on again, a message that says it is off or dropped (a refused
- * command, gestures not applied, a drop) is no longer true: it goes. */
+/** Once the server's interlock is on again, a message shown because it was off or dropped (a
+ * refused command, gestures not applied, a drop) is no longer true: it goes. */
 function forgetInterlockOff() {
   const el = $("#message");
-  if (/interlock (is off|is not engaged|dropped)/i.test(el.textContent)) {
+  if (INTERLOCK_CAUSES.has(el.dataset.cause)) {
     el.textContent = "";
+    el.dataset.cause = "";
     clearTimeout(timers.message);
   }
 }
@@ -256,7 +263,7 @@ interlock.addEventListener("engage", () => { keepAwake(); viewer.held(true); });
 interlock.addEventListener("release", () => { axes.stopMoving(); viewer.held(false); });
 interlock.addEventListener("state", (e) => {
   if (e.detail === "dropped") {
-    say("The interlock dropped and the robot stopped (the page or its connection was late). Lift your finger and press again.");
+    say("The interlock dropped and the robot stopped (the page or its connection was late). Lift your finger and press again.", "bad", "interlock_dropped");
   }
   renderStatus();
 });
@@ -329,7 +336,9 @@ function tellNews(before, state) {
     say(ikSentence(ik));
   }
   const notice = state.notice;
-  if (notice && (!before.notice || before.notice.n !== notice.n)) say(sentence(notice.detail), "warn");
+  if (notice && (!before.notice || before.notice.n !== notice.n)) {
+    say(sentence(notice.detail), "warn", notice.cause);
+  }
   if (state.robot !== before.robot && state.robot === "lost") {
     say(sentence(state.robot_detail || "The robot stopped answering: it is stopped until it is back."));
   }
@@ -339,7 +348,7 @@ function tellNews(before, state) {
 const controlRetries = { count: 0 };
 conn.addEventListener("error", (e) => {
   const err = e.detail;
-  say(errorSentence(err), err.code === "not_controller" || err.ref === "control" ? "warn" : "bad");
+  say(errorSentence(err), err.code === "not_controller" || err.ref === "control" ? "warn" : "bad", err.cause);
   // The lease is kept a few seconds for a page that lost its connection: ask again then.
   if (err.ref === "control" && /try again/.test(err.detail) && controlRetries.count < 8) {
     controlRetries.count += 1;

@@ -47,10 +47,10 @@ export const MESSAGES = /* messages:begin */ {
     "state.gestures": ["pointers", "center", "size", "orientation", "locked"],
     "state.fingertips": ["link", "pointer", "present", "world"],
     "state.ik": ["ok", "ms", "error_code", "detail"],
-    "state.notice": ["n", "detail"],
+    "state.notice": ["n", "detail", "cause"],
     "state.speed_scale": ["value", "max"],
     "state.scene": ["detail"],
-    "error": ["code", "detail", "ref"]
+    "error": ["code", "detail", "ref", "cause"]
   }
 } /* messages:end */;
 

@@ -10,7 +10,7 @@ const IK_WORDS = {
   11: "The best fit for that target was not good enough: the robot holds its last pose.",
 };
 
-/** The sentence for an `error` frame ({code, detail, ref}). */
+/** The sentence for an `error` frame ({code, detail, ref, cause}). */
 export function errorSentence(error) {
   const detail = String(error.detail || "");
   if (error.code === "not_controller") {
@@ -20,7 +20,7 @@ export function errorSentence(error) {
     return "Too many touches at once: some were dropped. Slow down a little.";
   }
   if (error.code === "refused") {
-    if (/interlock is not engaged/.test(detail)) {
+    if (error.cause === "interlock_off") {
       return "Nothing moved: the interlock is off. Hold the round button with one finger, then press again.";
     }
     if (/joint states stopped arriving/.test(detail)) {

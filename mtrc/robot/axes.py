@@ -101,6 +101,8 @@ class NotInitializedError(RefusedError):
 class InterlockError(RefusedError):
     """A request that moves the robot while the interlock is not engaged."""
 
+    cause = "interlock_off"
+
 
 class NotControllableError(RefusedError):
     """A target or move for an axis that is measured only (e.g. a coupled finger joint)."""
@@ -108,6 +110,8 @@ class NotControllableError(RefusedError):
 
 class BrakingError(RefusedError):
     """A request while a group brakes to a stop; it is taken once the robot stands still."""
+
+    cause = "braking"
 
 
 class NonFiniteValueError(BadMessageError):

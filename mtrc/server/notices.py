@@ -5,9 +5,10 @@
   fingertip mapping, and what to do (docs/protocol.md ``state.ik``); None for success.
 - ``clip_detail(wanted, got, box)``: a palm target or fingertip plane that was kept inside the
   safe box, in words naming the side; None when nothing was clipped.
-- ``Notices``: the latest notice, ``{"n", "detail"}`` in ``state.notice``; ``n`` counts the
-  notices posted so far, so a page shows each one once (a repeat of the same sentence in a run,
-  e.g. every frame of a gesture, is not counted again).
+- ``Notices``: the latest notice, ``{"n", "detail", "cause"}`` in ``state.notice``; ``n``
+  counts the notices posted so far, so a page shows each one once (a repeat of the same
+  sentence in a run, e.g. every frame of a gesture, is not counted again); ``cause``
+  (``cause_of``) says why, so a page need not read the sentence.
 
 Positions in metres, world frame (x right seen from in front of the robot, y away, z up).
 """
@@ -19,6 +20,7 @@ from typing import Any, Final
 
 from mtrc.control.goal_tracker import REJECTED_CHECK, REJECTED_JUMP
 from mtrc.kinematics.request import IKErrorCode
+from mtrc.touch.server_messages import NoticeCause
 
 CLIP_EPS: Final = 1e-9
 """A coordinate moved by more than this [m] by the clipping counts as clipped."""
@@ -40,6 +42,16 @@ def not_applied(interlock: bool, braking: bool) -> str:
     """Why the fingers' latest move was followed but not applied: the interlock is off (not
     ``interlock``), else a braking stop is under way (``braking``)."""
     return BRAKING if interlock and braking else NOT_APPLIED
+
+
+def cause_of(detail: str) -> NoticeCause:
+    """Why the notice ``detail`` was posted: the two not-applied sentences name their cause,
+    every other notice is a target or the plane kept inside the safe box."""
+    if detail == NOT_APPLIED:
+        return "interlock_off"
+    if detail == BRAKING:
+        return "braking"
+    return "safe_box"
 
 
 _SIDES: Final = (("left", "right"), ("near", "far"), ("bottom", "top"))
@@ -151,5 +163,7 @@ class Notices:
         self._run = None
 
     def record(self) -> dict[str, Any] | None:
-        """``{"n", "detail"}`` or None before the first notice."""
-        return None if self.detail is None else {"n": self.n, "detail": self.detail}
+        """``{"n", "detail", "cause"}`` or None before the first notice."""
+        if self.detail is None:
+            return None
+        return {"n": self.n, "detail": self.detail, "cause": cause_of(self.detail)}

@@ -810,9 +810,9 @@ class Runtime:
         typed: built once per broadcast, encoded once (``wire.StateFrame``) and drawn by the 3D
         view. Joint values not known yet are None (null on the wire); ``robot_detail`` from
         ``robot_detail``; the additive ``speed_scale`` ``{value, max}``, the live scale and the
-        configured ceiling (fractions of the axes' maximum speeds); ``notice`` ``{n, detail}``,
-        the latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad] and ``plane`` (corners
-        [m]) for the 3D view."""
+        configured ceiling (fractions of the axes' maximum speeds); ``notice``
+        ``{n, detail, cause}``, the latest notice (``mtrc.server.notices``); ``palm_yaw`` [rad]
+        and ``plane`` (corners [m]) for the 3D view."""
         snap = self.axes.snapshot()
         now = self.clock.now()
         target = self._arm.target

@@ -87,12 +87,19 @@ class IkStatus(_ServerModel):
     detail: str | None = None
 
 
+NoticeCause: TypeAlias = Literal["safe_box", "interlock_off", "braking"]
+"""Why a notice was posted: a target or the plane kept inside the safe box, gestures not
+applied because the interlock is off, or because a braking stop is under way."""
+
+
 class Notice(_ServerModel):
     """The latest notice for the operator (additive extension): ``n`` counts notices, so a
-    page shows each once; ``detail`` is the sentence (e.g. a target kept in the safe box)."""
+    page shows each once; ``detail`` is the sentence (e.g. a target kept in the safe box);
+    ``cause`` says why, for a page to act on without reading the sentence."""
 
     n: int
     detail: str
+    cause: NoticeCause
 
 
 class SpeedScaleState(_ServerModel):
@@ -172,12 +179,15 @@ class State(StateSnapshot):
 
 
 class ErrorFrame(_ServerModel):
-    """A refused message: ``detail`` is a sentence, ``ref`` the offending message's type."""
+    """A refused message: ``detail`` is a sentence, ``ref`` the offending message's type,
+    ``cause`` (additive extension) why a refusal a page acts on was made (``interlock_off``,
+    ``braking``: ``MtrcError.cause``), else None."""
 
     type: Literal["error"] = "error"
     code: str
     detail: str
     ref: str | None = None
+    cause: str | None = None
 
 
 ServerMessage: TypeAlias = Annotated[
@@ -197,4 +207,4 @@ def error_frame(error: MtrcError, ref: str | None = None) -> ErrorFrame:
     if ref is None:
         found = error.data.get("ref")
         ref = found if isinstance(found, str) else None
-    return ErrorFrame(code=error.code, detail=error.detail, ref=ref)
+    return ErrorFrame(code=error.code, detail=error.detail, ref=ref, cause=error.cause)

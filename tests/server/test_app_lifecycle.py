@@ -81,7 +81,8 @@ def test_signal_hold_stops_the_robot_and_refuses_the_lease(tmp_path: Path) -> No
         app.state.mtrc.hold()
         state = talk.state_where(lambda s: s["role"] == "observer")
         talk.send({"type": "control", "take": True})
-        assert talk.error()["code"] == "refused"
+        error = talk.error()
+        assert error["code"] == "refused" and error["cause"] is None
     assert stopped(state)
 
 

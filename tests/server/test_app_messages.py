@@ -190,7 +190,9 @@ def test_all_zero_with_confirm_sets_every_target_to_zero(client: TestClient) -> 
 
 
 def test_moves_without_the_interlock_are_refused(client: TestClient) -> None:
-    """`amplitudes`, `axis` and `all_zero` without the interlock are refused; nothing moves."""
+    """`amplitudes`, `axis` and `all_zero` without the interlock are refused, each error frame
+    saying so by its cause (a page clears such a message once the interlock is on); nothing
+    moves."""
     with client.websocket_connect(ws_url()) as ws:
         talk = Talk(ws)
         talk.control()
@@ -205,6 +207,7 @@ def test_moves_without_the_interlock_are_refused(client: TestClient) -> None:
             error = talk.error()
             assert error["code"] == "refused"
             assert error["ref"] == message["type"]
+            assert error["cause"] == "interlock_off"
         after = talk.fresh_state()
     assert targets(after) == targets(before)
 

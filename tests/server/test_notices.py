@@ -52,12 +52,12 @@ def test_notices_count_each_and_a_run_once() -> None:
     assert notices.record() is None
     notices.post("a", repeat=False)
     notices.post("a", repeat=False)
-    assert notices.record() == {"n": 1, "detail": "a"}
+    assert notices.record() == {"n": 1, "detail": "a", "cause": "safe_box"}
     notices.end_run()
     notices.post("a", repeat=False)
     notices.post("b")
     notices.post("b")
-    assert notices.record() == {"n": 4, "detail": "b"}
+    assert notices.record() == {"n": 4, "detail": "b", "cause": "safe_box"}
 
 
 def test_a_step_beyond_the_safe_box_is_a_notice(page: Page) -> None:
@@ -72,6 +72,7 @@ def test_a_step_beyond_the_safe_box_is_a_notice(page: Page) -> None:
     state = page.runtime.state()
     assert state["notice"] is not None and state["notice"] != before
     assert "top" in state["notice"]["detail"] and "safe box" in state["notice"]["detail"]
+    assert state["notice"]["cause"] == "safe_box"
     State.model_validate({**state, "role": "controller", "ack_t": None})
 
 
@@ -85,6 +86,7 @@ def test_a_pinch_with_the_interlock_off_is_a_notice_once(page: Page) -> None:
         page.pointers((1, "move", 800.0 - 20 * k, 700.0), (2, "move", 1100.0 + 20 * k, 720.0))
     notice = page.runtime.state()["notice"]
     assert notice is not None and "interlock is off" in notice["detail"]
+    assert notice["cause"] == "interlock_off"
     for k in range(6, 10):
         page.pointers((1, "move", 800.0 - 20 * k, 700.0), (2, "move", 1100.0 + 20 * k, 720.0))
     assert page.runtime.state()["notice"]["n"] == notice["n"]
@@ -111,5 +113,5 @@ def test_a_pinch_while_the_robot_brakes_says_it_brakes(page: Page) -> None:
     assert page.runtime.axes.braking, "the pinch came while the robot was still braking"
     notice = page.runtime.state()["notice"]
     assert notice is not None and "braking" in notice["detail"]
-    assert "interlock is off" not in notice["detail"]
+    assert "interlock is off" not in notice["detail"] and notice["cause"] == "braking"
     assert page.joints() == before

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from mtrc.errors import BadMessageError, RefusedError
 from mtrc.names import ALL_JOINTS
+from mtrc.robot.axes import BrakingError, InterlockError
 from mtrc.touch.protocol import (
     CLIENT_MESSAGE_ADAPTER,
     CLIENT_MESSAGE_TYPES,
@@ -387,16 +388,21 @@ def test_several_problems_are_counted() -> None:
 
 
 def test_error_frame_from_an_mtrc_error() -> None:
-    """An MtrcError becomes an error frame with its code, detail and ref."""
+    """An MtrcError becomes an error frame with its code, detail, ref and cause (null but for
+    the refusals a page acts on)."""
     frame = error_frame(refused({"type": "helo", "t": 0}))
     assert frame == ErrorFrame(code="bad_message", detail=frame.detail, ref="helo")
-    other = error_frame(RefusedError("the interlock is released"), ref="axis")
+    other = error_frame(RefusedError("the lease is held"), ref="control")
     assert json.loads(dump_server_message(other)) == {
         "type": "error",
         "code": "refused",
-        "detail": "the interlock is released",
-        "ref": "axis",
+        "detail": "the lease is held",
+        "ref": "control",
+        "cause": None,
     }
+    interlock = error_frame(InterlockError("the interlock is not engaged"), ref="axis")
+    assert (interlock.code, interlock.cause) == ("refused", "interlock_off")
+    assert error_frame(BrakingError("the robot is braking")).cause == "braking"
 
 
 def test_server_messages_serialise() -> None:

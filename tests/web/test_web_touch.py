@@ -202,13 +202,18 @@ def test_axes_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
 
 def test_robot_commands_without_the_interlock_are_refused_in_words(tablet: Tablet) -> None:
     """Without the interlock, a step press moves nothing and the message says why and what
-    to do; a pinch is followed but not applied, and the read-out and message say so; once the
-    interlock is held, that message, no longer true, goes."""
+    to do, and goes once the interlock is held; a pinch is followed but not applied, and the
+    read-out and message say so; once the interlock is held, that message, no longer true,
+    goes too."""
     _screen(tablet, "arm")
     tablet.tap("arm-home")
     text = tablet.wait_message("interlock is off")
     assert "round button" in text
     assert tablet.state()["palm"] is None
+    tablet.hold_interlock()  # the refusal's cause was the interlock: its message goes
+    assert "interlock is off" not in tablet.message()
+    tablet.up(0)
+    tablet.wait_interlock("off")
     _screen(tablet, "synergy_absolute")
     x0, y0 = tablet.origin("touchpad")
     tablet.down(1, x0 + 300, y0 + 380)
