@@ -55,11 +55,29 @@ _SMALL_TARGETS = """() => {
 }"""
 
 
+_CUT_BUTTONS = """() => {
+    const bad = [];
+    for (const b of document.querySelectorAll('button')) {
+        const style = getComputedStyle(b);
+        if (b.closest('[hidden], dialog') || style.visibility === 'hidden') continue;
+        const r = b.getBoundingClientRect();
+        if (r.width === 0 && r.height === 0) continue;
+        if (r.left < -0.5 || r.right > innerWidth + 0.5 || b.scrollWidth > b.clientWidth + 1) {
+            const label = b.dataset.testid || b.id || b.textContent.trim();
+            const widths = `${b.scrollWidth}/${b.clientWidth}`;
+            bad.push(`${label} ${r.left}..${r.right} of ${innerWidth}, ${widths}`);
+        }
+    }
+    return bad;
+}"""
+
+
 @pytest.mark.parametrize("viewport", VIEWPORTS, ids=lambda v: f"{v['width']}x{v['height']}")
 def test_chips_whole_and_targets_big_enough(tablet: Tablet, viewport: ViewportSize) -> None:
     """At each size, on every screen, the five status chips are wholly visible (inside the
     window, text not cut) and every visible button is at least 44 x 44 CSS px, the interlock
-    among them."""
+    among them, and lies within the window's width with its label whole (a side panel may
+    scroll up and down, never sideways)."""
     page = tablet.page
     page.set_viewport_size(viewport)
     name = f"{viewport['width']}x{viewport['height']}"
@@ -69,6 +87,7 @@ def test_chips_whole_and_targets_big_enough(tablet: Tablet, viewport: ViewportSi
         page.wait_for_timeout(200)  # layout settles
         assert page.evaluate(_CUT_CHIPS, list(CHIPS)) == [], mode
         assert page.evaluate(_SMALL_TARGETS) == [], mode
+        assert page.evaluate(_CUT_BUTTONS) == [], mode
         assert page.get_by_test_id("interlock").is_visible()
         if mode in ("synergy_absolute", "axes"):
             tablet.screenshot(f"layout_{name}_{mode}")
