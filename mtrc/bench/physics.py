@@ -172,7 +172,8 @@ def benchmark(
     }
 
 
-def _line(record: dict[str, Any]) -> str:
+def line(record: dict[str, Any]) -> str:
+    """One session's record as the line the verb prints."""
     t = record["time_ms"]
     return (
         f"{record['bench']}: {record['n']} samples ({record['simulated_s']:g} s simulated, "
@@ -204,7 +205,7 @@ def main(quick: bool = False, json_out: Path | None = None) -> int:
         }
     )
     for record in records:
-        print(_line(record))
+        print(line(record))
     print(
         f"{machine['cpu']}, {machine['cores']} cores, load {machine['load_average_before']} "
         f"before, {machine['load_average_after']} after"

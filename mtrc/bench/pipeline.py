@@ -556,6 +556,30 @@ def figures_table(results: Sequence[report.Result]) -> str:
     return "\n".join(lines)
 
 
+def _physics(seconds: float, progress: Progress) -> list[report.Result]:
+    """The physics backend's real-time factor, as ``mtrc bench physics`` measures it: its busy
+    session for ``seconds`` of simulated time, then the golden bottle grasp once through (the
+    full robot and the scene's five objects; goal >= 5x real time)."""
+    from mtrc.bench import physics
+
+    try:
+        grasp = physics.grasp_commands()
+        records = [
+            physics.benchmark(seconds),
+            physics.benchmark((grasp[-1][0] + 1) * physics.SAMPLE_S, "grasp", grasp),
+        ]
+    except Exception as error:  # one part failing must not hide the others
+        message = f"{type(error).__name__}: {error}"
+        progress(f"physics: error: {message}")
+        return [
+            report.error_result(name, physics.SOLVER, message)
+            for name in (physics.BENCH, physics.GRASP_BENCH)
+        ]
+    for record in records:
+        progress(physics.line(record))
+    return records
+
+
 def benchmark(
     seconds: float,
     quick: bool = False,
@@ -563,7 +587,8 @@ def benchmark(
     progress: Progress = _stderr,
     load: bool = True,
 ) -> tuple[dict[str, Any], list[report.Result]]:
-    """Run the pipeline streams (``seconds`` each) and the load bench; (machine, results).
+    """Run the pipeline streams (``seconds`` each), the motion figures, the physics backend's
+    real-time factor and the load bench; (machine, results).
 
     A part that fails is reported as a result with an ``error``; the others still run.
     """
@@ -595,6 +620,7 @@ def benchmark(
     for record in motion:
         progress(pipeline_motion.line(record))
     results.extend(motion)
+    results.extend(_physics(seconds, progress))
     if load:
         try:
             record = pipeline_load.run(settings, seconds, progress)
@@ -630,7 +656,7 @@ def main(quick: bool = False, json_out: Path | None = None, seconds: float | Non
     print(report.table(results))
     print()
     print(figures_table(results))
-    from mtrc.bench import pipeline_motion
+    from mtrc.bench import physics, pipeline_motion
 
     for r in results:
         if "error" not in r and r["bench"].startswith("motion_"):
@@ -638,6 +664,10 @@ def main(quick: bool = False, json_out: Path | None = None, seconds: float | Non
             print(pipeline_motion.line(r))
             if r["bench"] == "motion_braking":
                 print(pipeline_motion.braking_table(r))
+    print()
+    for r in results:
+        if "error" not in r and r["bench"] in (physics.BENCH, physics.GRASP_BENCH):
+            print(physics.line(r))
     print(f"\n{machine['cpu']}, {machine['cores']} cores; {machine['duration_s']} s")
     if json_out is not None:
         report.write_json(json_out, machine, results)

@@ -22,6 +22,7 @@ from mtrc.touch.protocol import Pointers, parse_client_message
 SECONDS = 2
 BENCHES = ["pipeline_synergy", "pipeline_arm", "load_240hz_20obs"]
 MOTION = ["motion_generator_31", "motion_braking", "motion_palm_far"]
+PHYSICS = ["physics_rtf", "physics_grasp_rtf"]
 
 
 class Run:
@@ -51,7 +52,9 @@ def test_writes_protocol_json_with_the_three_results(run: Run) -> None:
     assert all(f"{name}: " in run.err for name in MOTION)
     machine = run.document["machine"]
     assert machine["cpu"] and machine["cores"] >= 1 and machine["stream_s"] == SECONDS
-    assert [r["bench"] for r in run.document["results"]] == BENCHES[:2] + MOTION + BENCHES[2:]
+    assert [r["bench"] for r in run.document["results"]] == (
+        BENCHES[:2] + MOTION + PHYSICS + BENCHES[2:]
+    )
     for r in run.document["results"]:
         assert set(r["time_ms"]) == {"mean", "p50", "p99", "max"}
     for r in (run.results[name] for name in BENCHES):
@@ -61,6 +64,20 @@ def test_writes_protocol_json_with_the_three_results(run: Run) -> None:
         assert set(r["time_ms"]) == {"mean", "p50", "p99", "max"}
         assert set(r["loop_lag_ms"]) == {"p50", "p99", "max"}
         assert "goals" in r and "goals_met" in r
+
+
+def test_the_physics_figures_are_the_full_robot_with_five_objects(run: Run) -> None:
+    """The physics backend's real-time factor is measured with the whole robot and the scene's
+    five objects: the busy session for the stream's length, the bottle grasp once through,
+    lifting the bottle (real physics, not an empty scene); both printed."""
+    busy, grasp = (run.results[name] for name in PHYSICS)
+    for r in (busy, grasp):
+        assert "error" not in r, r
+        assert (r["joints"], r["objects"], r["success_rate"]) == (31, 5, 1.0)
+        assert r["real_time_factor"] > 0.0 and r["cpu_left_percent"] < 100.0
+        assert f"{r['bench']}: {r['n']} samples" in run.out
+    assert busy["n"] == SECONDS * 100
+    assert grasp["lifted_m"] >= 0.05 and grasp["fallen"] == []
 
 
 def test_every_message_sent_was_processed(run: Run) -> None:
