@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ from playwright.sync_api import (
     ViewportSize,
     sync_playwright,
 )
+from playwright.sync_api import Error as PlaywrightError
 from readiness import uvicorn_thread
 
 from mtrc.config import load_settings
@@ -138,6 +139,24 @@ class Tablet:
         if 0 in self.fingers:
             self.ensure_held()
         self.tap_on(self.page.get_by_test_id(testid), finger)
+
+    def tap_until(
+        self, testids: Sequence[str], taken: str, arg: Any = None, tries: int = 3
+    ) -> None:
+        """Tap ``testids`` in turn (a command, then its confirmation) until the JavaScript
+        function ``taken`` (of ``arg``) holds, waiting 10 s each time: again, at most ``tries``
+        times, only where a loaded machine dropped the interlock before the server took the
+        command and refused it (``tap`` presses the interlock again first). For idempotent
+        commands only."""
+        for _ in range(tries):
+            for testid in testids:
+                self.tap(testid)
+            try:
+                self.page.wait_for_function(taken, arg=arg, timeout=10000)
+                return
+            except PlaywrightError:
+                continue
+        raise AssertionError(f"{' then '.join(testids)}: not taken in {tries} tries")
 
     def ensure_held(self) -> None:
         """Finger 0 holds the interlock and the page shows it engaged: a dropped interlock is

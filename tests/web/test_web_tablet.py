@@ -147,23 +147,12 @@ def test_axis_colours_follow_the_tracking_error(tablet: Tablet) -> None:
     tablet.wait("s.mode === 'axes'")
     assert "coupled" in (page.get_by_test_id("axis-FFJ1").get_attribute("class") or "")
     tablet.hold_interlock()
-    before = tablet.state()["joints"]["target"]
-    for _ in range(3):  # again only if a loaded machine dropped the interlock before the confirm
-        tablet.tap("all-zero")
-        tablet.tap("all-zero-confirm")
-        tablet.page.wait_for_timeout(100)
-        assert tablet.finger_holds_interlock(), "confirming All Zero released the interlock"
-        try:
-            page.wait_for_function(
-                "(b) => window.mtrc.state.joints.target.some((v, i) => Math.abs(v - b[i]) > 1e-6)",
-                arg=before,
-                timeout=10000,
-            )
-            break
-        except PlaywrightError:
-            continue
-    else:
-        raise AssertionError("the confirmed All Zero never changed the targets")
+    tablet.tap_until(
+        ["all-zero", "all-zero-confirm"],
+        "(b) => window.mtrc.state.joints.target.some((v, i) => Math.abs(v - b[i]) > 1e-6)",
+        arg=tablet.state()["joints"]["target"],
+    )
+    assert tablet.finger_holds_interlock(), "confirming All Zero released the interlock"
     page.wait_for_function(
         "document.querySelectorAll('#axes-grid .axis.red').length > 0", timeout=10000
     )

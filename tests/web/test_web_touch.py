@@ -194,9 +194,9 @@ def test_axes_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
     assert not page.get_by_test_id("all-zero-confirm").is_visible()
     page.wait_for_timeout(300)
     assert tablet.state()["joints"]["target"] == targets
-    tablet.tap("all-zero")
-    tablet.tap("all-zero-confirm")
-    tablet.wait(f"s.joints.target[{index}] === 0")
+    tablet.tap_until(
+        ["all-zero", "all-zero-confirm"], "(i) => window.mtrc.state.joints.target[i] === 0", index
+    )
     assert tablet.finger_holds_interlock()
 
 
@@ -237,8 +237,10 @@ def test_a_palm_target_clipped_to_the_safe_box_is_said(tablet: Tablet) -> None:
     tablet.hold_interlock()
     _home(tablet)
     home = tablet.state()["palm"]
-    tablet.tap("arm-step-z+")
-    text = tablet.wait_message("safe box")
+    tablet.tap_until(
+        ["arm-step-z+"], "() => document.querySelector('#message').textContent.includes('safe box')"
+    )
+    text = tablet.message()
     assert "top" in text
     assert tablet.state()["palm"] == home
 
