@@ -491,14 +491,19 @@ class Runtime:
         """Feed the backends' samples up to ``now`` into the axes. A backend whose newest
         sample turns older than ``STALE_AFTER_S`` makes its joints lost, once per silence
         (``AxisManager.lose_robot``: the robot stops, ``state.robot`` reads ``lost``, and 20
-        fresh samples re-initialise it); before its first sample it is only initialising."""
+        fresh samples re-initialise it); before its first sample it is only initialising.
+        While a lost backend's newest sample is still too old, the samples it delivers (late
+        ones, from a link that lags or a physics that falls behind) are not fed: they must not
+        re-initialise the robot on joint states that are not current."""
         for backend in self.backends:
-            for sample in backend.poll(now):
-                self.axes.measure(sample.positions)
+            samples = backend.poll(now)
             key = id(backend)
+            stale = backend.last_stamp is not None and is_stale(backend, now)
+            if not (stale and self._stale[key]):
+                for sample in samples:
+                    self.axes.measure(sample.positions)
             if backend.last_stamp is None:
                 continue
-            stale = is_stale(backend, now)
             if stale and not self._stale[key]:
                 _log.warning(
                     "%s: no joint states for %.0f ms: the robot is lost and stopped%s",

@@ -141,21 +141,24 @@ def test_samples_come_at_100_hz_on_the_clock_and_track_the_commands() -> None:
 
 def test_the_runtime_reads_initializing_then_ok_then_lost_when_the_physics_falls_behind() -> None:
     """Live (no waiting): the robot is ``initializing`` until 20 samples came, ``ok`` while
-    the physics keeps up, ``lost`` when the clock runs 5 s ahead of it, and ``ok`` again
-    once it has caught up."""
+    the physics keeps up, ``lost`` when the clock runs 5 s ahead of it (its thread held, as a
+    starved process would be: else a fast physics may catch up within the Runtime's poll),
+    and ``ok`` again once it has caught up."""
     clock = VirtualClock()
     robot = MujocoRobot(SPECS, HOME_POSE, clock, SceneSettings(), wait=False)
     runtime = Runtime(load_settings(), clock, ik_inline=True, model=MODEL, backends=[robot])
     runtime.start()
     try:
+        runtime.poll(clock.now())  # the physics' clock starts at 0: a sample is due at each DT
         assert runtime.state()["robot"] == "initializing"
         for _ in range(30):
             now = clock.advance(DT)
             caught_up(robot, now, runtime.poll)
         assert runtime.state()["robot"] == "ok"
-        now = clock.advance(5.0)
-        runtime.poll(now)
-        assert runtime.state()["robot"] == "lost"
+        with robot._cond:  # the physics thread waits for this lock (reentrant for us)
+            now = clock.advance(5.0)
+            runtime.poll(now)
+            assert runtime.state()["robot"] == "lost"
         caught_up(robot, now, runtime.poll)
         caught_up(robot, clock.advance(DT), runtime.poll)
         assert runtime.state()["robot"] == "ok"

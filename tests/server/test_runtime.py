@@ -608,6 +608,67 @@ def test_a_backend_that_falls_silent_makes_the_robot_lost_once_and_then_starts_a
     runtime.close()
 
 
+class Lagging:
+    """A backend whose joint states arrive ``lag`` seconds late (a link that lags, a physics
+    that falls behind): every sample comes, but only once it is that old."""
+
+    def __init__(self, inner: SimulatedRobot, lag: float = 0.0) -> None:
+        self.inner = inner
+        self.lag = lag
+        self.name = inner.name
+        self.joints = inner.joints
+        self.last_stamp: float | None = None
+        self.problem: str | None = None
+        self.connect, self.close, self.send = inner.connect, inner.close, inner.send
+        self._held: list[JointSample] = []
+
+    def poll(self, now: float) -> list[JointSample]:
+        self._held += self.inner.poll(now)
+        due = [s for s in self._held if s.stamp <= now - self.lag + 1e-9]
+        self._held = self._held[len(due) :]
+        if due:
+            self.last_stamp = due[-1].stamp
+        return due
+
+
+def test_late_joint_states_keep_the_robot_lost_until_they_are_current_again(
+    model: RobotModel,
+) -> None:
+    """Joint states that lag 1 s behind make the robot lost, and it stays lost while they
+    keep lagging, although far more than 20 of them arrive (they must not re-initialise it on
+    states a second old: targets stay refused); once they are current again it is ok."""
+    clock = VirtualClock()
+    specs = axis_specs(model)
+    home = dict(zip(ALL_JOINTS, model.home().tolist(), strict=True))
+    robot = Lagging(SimulatedRobot(specs, initial=home, clock=clock))
+    runtime = Runtime(load_settings(), clock, ik_inline=True, model=model, backends=[robot])
+
+    def run(seconds: float) -> list[str]:
+        seen = []
+        end = clock.now() + seconds
+        while clock.now() < end:
+            clock.set(min(end, runtime.next_due()))
+            runtime.poll(clock.now())
+            seen.append(str(runtime.state()["robot"]))
+        return seen
+
+    runtime.start()
+    assert run(0.5)[-1] == "ok"
+    robot.lag = 1.0
+    seen = run(3.0)
+    assert "lost" in seen and seen[-1] == "lost"
+    assert "ok" not in seen[seen.index("lost") :], "late joint states re-initialised the robot"
+    now = clock.now()
+    runtime.handle(parse_client_message('{"type":"interlock","t":0,"engaged":true}'), now)
+    with pytest.raises(RefusedError, match="stopped arriving"):
+        runtime.handle(
+            parse_client_message('{"type":"axis","t":0,"joint":"FFJ3","velocity":0.5}'), now
+        )
+    robot.lag = 0.0
+    assert run(0.3)[-1] == "ok"
+    runtime.close()
+
+
 def test_close_holds_the_robot_and_closes_the_backends(model: RobotModel) -> None:
     """``close`` stops the robot and holds it, then closes the backends: with a ``wait`` it
     ticks on (waiting for each tick) until the braking stop is over, so the robot gets the

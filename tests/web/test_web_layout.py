@@ -40,36 +40,24 @@ _CUT_CHIPS = """(ids) => {
     return bad;
 }"""
 
-_SMALL_TARGETS = """() => {
-    const bad = [];
+_BAD_BUTTONS = """() => {
+    const small = [], cut = [];
     for (const b of document.querySelectorAll('button')) {
         const style = getComputedStyle(b);
         if (b.closest('[hidden], dialog') || style.visibility === 'hidden') continue;
         const r = b.getBoundingClientRect();
         if (r.width === 0 && r.height === 0) continue;
-        if (r.width < 44 || r.height < 44) {
-            bad.push(`${b.dataset.testid || b.id || b.textContent.trim()} ${r.width}x${r.height}`);
-        }
-    }
-    return bad;
-}"""
-
-
-_CUT_BUTTONS = """() => {
-    const bad = [];
-    for (const b of document.querySelectorAll('button')) {
-        const style = getComputedStyle(b);
-        if (b.closest('[hidden], dialog') || style.visibility === 'hidden') continue;
-        const r = b.getBoundingClientRect();
-        if (r.width === 0 && r.height === 0) continue;
+        const label = b.dataset.testid || b.id || b.textContent.trim();
+        if (r.width < 44 || r.height < 44) small.push(`${label} ${r.width}x${r.height}`);
         if (r.left < -0.5 || r.right > innerWidth + 0.5 || b.scrollWidth > b.clientWidth + 1) {
-            const label = b.dataset.testid || b.id || b.textContent.trim();
             const widths = `${b.scrollWidth}/${b.clientWidth}`;
-            bad.push(`${label} ${r.left}..${r.right} of ${innerWidth}, ${widths}`);
+            cut.push(`${label} ${r.left}..${r.right} of ${innerWidth}, ${widths}`);
         }
     }
-    return bad;
+    return {small, cut};
 }"""
+"""Visible buttons smaller than 44 x 44 CSS px (``small``), and those reaching past the
+window's width or with a cut label (``cut``)."""
 
 
 @pytest.mark.parametrize("viewport", VIEWPORTS, ids=lambda v: f"{v['width']}x{v['height']}")
@@ -86,8 +74,7 @@ def test_chips_whole_and_targets_big_enough(tablet: Tablet, viewport: ViewportSi
         tablet.wait(f"s.mode === '{mode}'")
         page.wait_for_timeout(200)  # layout settles
         assert page.evaluate(_CUT_CHIPS, list(CHIPS)) == [], mode
-        assert page.evaluate(_SMALL_TARGETS) == [], mode
-        assert page.evaluate(_CUT_BUTTONS) == [], mode
+        assert page.evaluate(_BAD_BUTTONS) == {"small": [], "cut": []}, mode
         assert page.get_by_test_id("interlock").is_visible()
         if mode in ("synergy_absolute", "axes"):
             tablet.screenshot(f"layout_{name}_{mode}")
