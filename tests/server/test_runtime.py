@@ -527,17 +527,24 @@ def test_backends_follow_the_robot_settings(model: RobotModel) -> None:
         create_backends(load_settings(**{"robot.backend": "fri"}), model, clock)
 
 
-class Silenceable:
-    """A backend whose joint states can be held back, like a robot that falls silent."""
+class Wrapped:
+    """A backend around a simulated robot whose ``poll`` decides which samples pass."""
 
-    def __init__(self, inner: SimulatedRobot, silent: bool = False) -> None:
+    def __init__(self, inner: SimulatedRobot) -> None:
         self.inner = inner
-        self.silent = silent
         self.name = inner.name
         self.joints = inner.joints
         self.last_stamp: float | None = None
         self.problem: str | None = None
         self.connect, self.close, self.send = inner.connect, inner.close, inner.send
+
+
+class Silenceable(Wrapped):
+    """A backend whose joint states can be held back, like a robot that falls silent."""
+
+    def __init__(self, inner: SimulatedRobot, silent: bool = False) -> None:
+        super().__init__(inner)
+        self.silent = silent
 
     def poll(self, now: float) -> list[JointSample]:
         samples = self.inner.poll(now)
@@ -608,18 +615,13 @@ def test_a_backend_that_falls_silent_makes_the_robot_lost_once_and_then_starts_a
     runtime.close()
 
 
-class Lagging:
+class Lagging(Wrapped):
     """A backend whose joint states arrive ``lag`` seconds late (a link that lags, a physics
     that falls behind): every sample comes, but only once it is that old."""
 
     def __init__(self, inner: SimulatedRobot, lag: float = 0.0) -> None:
-        self.inner = inner
+        super().__init__(inner)
         self.lag = lag
-        self.name = inner.name
-        self.joints = inner.joints
-        self.last_stamp: float | None = None
-        self.problem: str | None = None
-        self.connect, self.close, self.send = inner.connect, inner.close, inner.send
         self._held: list[JointSample] = []
 
     def poll(self, now: float) -> list[JointSample]:
