@@ -140,6 +140,12 @@ def krc(port: int, bridge: FriBridge) -> Iterator[FakeKrc]:
     fake.close()
 
 
+def _standing(krc: FakeKrc, replies: int = 5) -> bool:
+    """The last ``replies`` commands the fake KRC received are all the same position."""
+    last = krc.positions()[-replies:]
+    return len(last) == replies and all(np.allclose(p, last[0], atol=F32) for p in last)
+
+
 def driver_for(bridge: FriBridge) -> tuple[Driver, AxisManager]:
     axes = AxisManager(ARM_SPECS, rate_hz=100.0)
     return Driver(bridge, axes, MonotonicClock()), axes
@@ -225,6 +231,9 @@ def test_quality_below_ok_stops_commanding_and_the_arm_reads_lost(
         krc.quality = FriQuality.BAD
         assert driver.run_until(lambda: axes.status == "lost", timeout=2.0)
         assert bridge.problem is not None and "quality BAD" in bridge.problem
+        # a reply the bridge sent late, before the BAD measurement, may still be applied by the
+        # fake KRC at its next exchange (it reads replies in order): the hold starts after it
+        assert driver.run_until(lambda: _standing(krc), timeout=2.0)
         held = krc.commanded.copy()
         driver.run_until(lambda: False, timeout=0.2)
         assert np.allclose(krc.commanded, held, atol=F32)
