@@ -42,7 +42,7 @@ from mtrc.robot.physics.model import build_model
 from mtrc.robot.physics.world import PhysicsWorld
 from mtrc.scene_settings import SceneSettings
 
-__all__ = ["BENCH", "benchmark", "main"]
+__all__ = ["BENCH", "benchmark", "grasp_commands", "line", "main", "sessions"]
 
 BENCH: Final = "physics_rtf"
 GRASP_BENCH: Final = "physics_grasp_rtf"
@@ -188,14 +188,19 @@ def line(record: dict[str, Any]) -> str:
     )
 
 
+def sessions(seconds: float) -> list[dict[str, Any]]:
+    """Both sessions' records: ``busy`` for ``seconds`` of simulated time, then the golden
+    ``grasp`` once through."""
+    grasp = grasp_commands()
+    return [benchmark(seconds), benchmark((grasp[-1][0] + 1) * SAMPLE_S, "grasp", grasp)]
+
+
 def main(quick: bool = False, json_out: Path | None = None) -> int:
     """The ``mtrc bench physics`` verb: run, print one line per session, write the JSON; exit
     code 0."""
     load_before = os.getloadavg()
     started = time.perf_counter()
-    seconds = QUICK_S if quick else FULL_S
-    grasp = grasp_commands()
-    records = [benchmark(seconds), benchmark((grasp[-1][0] + 1) * SAMPLE_S, "grasp", grasp)]
+    records = sessions(QUICK_S if quick else FULL_S)
     machine = report.machine(
         {
             "quick": quick,

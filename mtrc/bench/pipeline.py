@@ -563,11 +563,7 @@ def _physics(seconds: float, progress: Progress) -> list[report.Result]:
     from mtrc.bench import physics
 
     try:
-        grasp = physics.grasp_commands()
-        records = [
-            physics.benchmark(seconds),
-            physics.benchmark((grasp[-1][0] + 1) * physics.SAMPLE_S, "grasp", grasp),
-        ]
+        records = physics.sessions(seconds)
     except Exception as error:  # one part failing must not hide the others
         message = f"{type(error).__name__}: {error}"
         progress(f"physics: error: {message}")
