@@ -317,6 +317,83 @@ def test_the_interpolator_spreads_each_target_over_the_target_period() -> None:
         last = now
 
 
+def _stop_through_stalls(seed: int, steps_per_target: int) -> tuple[np.ndarray, np.ndarray]:
+    """A6 at full speed, then a braking stop, from a real AxisManager through a
+    JointInterpolator fed the way the bridge feeds it, on a loaded machine: in each 10 ms slot
+    the control loop may stall (no target; after 100 ms without one the bridge holds) and the
+    FRI thread may stall (the targets meanwhile pile up, the bridge keeps the newest 4).
+
+    Returns the FRI commands of A6 from the stop on [rad] and the AxisManager's last target.
+    """
+    rng = np.random.default_rng(seed)
+    names = [s.name for s in ARM_SPECS]
+    axes = AxisManager(ARM_SPECS, rate_hz=100.0)
+    for _ in range(25):
+        axes.measure(dict(zip(names, START, strict=True)))
+    axes.set_interlock(True)
+    interp = JointInterpolator(
+        LOWER, UPPER, VMAX, 0.01, np.array([s.stop_deceleration for s in ARM_SPECS])
+    )
+    interp.start(START)
+    axes.start_moving(names[5], 10.0)
+    target, seq, passed, last_target_slot, held = START.copy(), 0, 0, 0, False
+    stream: list[tuple[int, np.ndarray]] = []
+    path: list[float] = []
+    stopped_at = None
+    loop_stall = fri_stall = 0
+    for slot in range(400):
+        if loop_stall == 0 and rng.random() < 0.03:
+            loop_stall = int(rng.integers(1, 15))
+        if fri_stall == 0 and rng.random() < 0.03:
+            fri_stall = int(rng.integers(1, 8))
+        if loop_stall:
+            loop_stall -= 1
+        else:
+            for commands in axes.tick().commands.values():
+                target = np.array([commands.get(n, t) for n, t in zip(names, target, strict=True)])
+                seq += 1
+                stream = [*stream, (seq, target)][-JointInterpolator.MAX_QUEUE :]
+                last_target_slot = slot
+            if stopped_at is None and axes.commanded_velocity()[names[5]] >= 0.45:
+                axes.stop()
+                stopped_at = len(path)
+        if fri_stall:
+            fri_stall -= 1
+            continue
+        if slot - last_target_slot > 10:  # older than the bridge's target_timeout_s
+            if not held:
+                interp.hold()
+                held = True
+        else:
+            held = False
+            for number, each in stream:
+                interp.retarget(each, number - passed)
+                passed = number
+        stream = []
+        for _ in range(steps_per_target):
+            path.append(float(interp.step(0.01 / steps_per_target)[5]))
+    assert stopped_at is not None and not axes.braking
+    return np.array(path[stopped_at - 1 :]), target
+
+
+@pytest.mark.parametrize("steps_per_target", [1, 5])
+def test_stalls_and_dropped_targets_during_a_stop_never_turn_the_arm_back(
+    steps_per_target: int,
+) -> None:
+    """12 loaded runs each at a 10 ms and a 2 ms FRI cycle: the stop ends where the AxisManager
+    stopped, within the limits, and never turns the joint back (before, 9 of the 12 turned
+    back, by up to 2.6 mrad: the interpolator caught up dropped targets while the stream braked
+    at full deceleration, or went back to a reference that had paused in a stall)."""
+    for seed in range(12):
+        path, last = _stop_through_stalls(seed, steps_per_target)
+        dt = 0.01 / steps_per_target
+        v = np.diff(path) / dt
+        assert v.min() >= -1e-12 / dt, f"run {seed} turned back"
+        assert np.abs(v).max() <= VMAX[5] + 1e-9
+        assert np.abs(np.diff(v)).max() <= ARM_SPECS[5].stop_deceleration * dt + 1e-9
+        assert path[-1] == pytest.approx(last[5], abs=1e-9)
+
+
 def test_a_silent_robot_is_lost_and_a_new_session_starts_by_mirroring(
     port: int, bridge: FriBridge
 ) -> None:

@@ -56,7 +56,7 @@ from mtrc.robot.bridges.fri_packets import (
     MsrPacket,
     PacketError,
 )
-from mtrc.robot.tracking import follow
+from mtrc.robot.tracking import follow, stopping_distance
 
 __all__ = ["FriBridge", "FriStatus", "JointInterpolator"]
 
@@ -79,11 +79,13 @@ class JointInterpolator:
     (so it runs about one target period behind the stream and a late target does not stop it),
     and again so after the queue ran empty (meanwhile the reference brakes along its motion at
     ``max_acceleration``, so it never passes where the stream stops); a queue that
-    grows beyond ``MAX_QUEUE`` (the two clocks drift) drops its oldest targets. The commanded
-    position follows that reference like the simulated robot's joints do
+    grows beyond ``MAX_QUEUE`` (the two clocks drift, or this thread stalled) drops its oldest
+    targets. The commanded position follows that reference like the simulated robot's joints do
     (``mtrc.robot.tracking.follow``): exactly while the reference respects ``max_velocity`` and
-    ``max_acceleration``, else as fast as those allow, without overshooting a reference that
-    stands still.
+    ``max_acceleration``, else as fast as those allow, but never so fast that it could not stop
+    where the stream is sure to get to (its last target, plus how far it still goes braking at
+    ``max_acceleration``), and never back to a reference that paused but is sure to come past
+    it. So dropped targets, stalls and holds during a stop do not turn the joint back.
 
     Args:
         lower, upper: joint limits [rad].
@@ -121,30 +123,63 @@ class JointInterpolator:
         self._phase = self._period
         self._starved = True
         self._waited = 0.0  # [s] a starved queue's first target has waited
+        self._last_target: FloatArray | None = None  # None: the stream (re)starts
+        self._cycle = self._period  # [s] the last step's dt
+        self._sure = self.position.copy()  # [rad] where the stream is sure to get to
 
     def start(self, position: FloatArray) -> None:
         """Begin at ``position`` [rad] (the robot's commanded position), at rest, and hold."""
         self.position = np.asarray(position, dtype=np.float64).copy()
         self.velocity = np.zeros(len(self.position))
         self._reference = self.position.copy()
+        self._last_target = None
         self.hold()
 
     def hold(self) -> None:
-        """Drop the queued targets; come to rest as soon as the acceleration limit allows."""
+        """Drop the queued targets; come to rest as soon as the acceleration limit allows.
+
+        The stream may go on later where it left off: its last target is kept.
+        """
         self._queue.clear()
-        brake = self.velocity * np.abs(self.velocity) / (2 * self._amax)
+        unit = self._amax * self._cycle**2
+        brake = np.sign(self.velocity) * stopping_distance(
+            np.abs(self.velocity) * self._cycle, unit
+        )
         self._from = np.clip(self.position + brake, self.lower, self.upper)
         self._to = self._from.copy()
         self._reference = self._from.copy()
         self._reference_velocity = np.zeros(len(self.position))
         self._phase = self._period
         self._starved = True
+        self._sure = self._from.copy()
 
-    def retarget(self, target: FloatArray) -> None:
-        """Queue ``target`` [rad] (clipped into the limits), the next of the stream."""
-        self._queue.append(np.clip(target, self.lower, self.upper))
+    def retarget(self, target: FloatArray, periods: int = 1) -> None:
+        """Queue ``target`` [rad] (clipped into the limits), the next of the stream.
+
+        ``periods``: how many target periods it comes after the previous one (more than 1 when
+        the sender dropped some in between).
+        """
+        target = np.clip(target, self.lower, self.upper)
+        self._sure = self._sure_to_reach(target, periods)
+        self._last_target = target
+        self._queue.append(target)
         while len(self._queue) > self.MAX_QUEUE:
             self._queue.popleft()
+
+    def _sure_to_reach(self, target: FloatArray, periods: int) -> FloatArray:
+        """Where a stream that reached ``target`` [rad] ``periods`` periods after its previous
+        target gets to at least, braking no harder than ``max_acceleration`` [rad].
+
+        Its last step [rad] is at least the mean step less what braking at full deceleration
+        took off it meanwhile; from there it still covers ``stopping_distance``.
+        """
+        if self._last_target is None:
+            return target  # no motion known yet: its first target
+        unit = self._amax * self._period**2
+        moved = target - self._last_target
+        last_step = np.abs(moved) / periods - unit * (periods - 1) / 2.0
+        further = stopping_distance(np.maximum(last_step, 0.0), unit)
+        return np.clip(target + np.sign(moved) * further, self.lower, self.upper)
 
     def step(self, dt: float) -> FloatArray:
         """Advance one cycle of ``dt`` [s]; return the position to command [rad].
@@ -153,6 +188,7 @@ class JointInterpolator:
         than ``max_acceleration * dt``; inside the limits it stays inside, and a joint that
         started outside only moves towards them.
         """
+        self._cycle = dt
         past_end = self._phase >= self._period  # the last target reached before this step
         self._phase += dt
         self._waited = self._waited + dt if self._starved and self._queue else 0.0
@@ -169,6 +205,7 @@ class JointInterpolator:
         if self._starved and past_end:  # no target due: the reference brakes along its motion
             speed = np.maximum(np.abs(self._reference_velocity) - self._amax * dt, 0.0)
             reference = self._reference + np.sign(self._reference_velocity) * speed * dt
+            reference = _not_past(self._sure, self._reference, reference)
             reference = np.clip(reference, self.lower, self.upper)
             self._from = self._to = reference
         else:
@@ -178,7 +215,14 @@ class JointInterpolator:
         reference_velocity = self._reference_velocity
         self._reference = reference
         position, velocity = follow(
-            self.position, self.velocity, reference, reference_velocity, self._vmax, self._amax, dt
+            self.position,
+            self.velocity,
+            reference,
+            reference_velocity,
+            self._vmax,
+            self._amax,
+            dt,
+            self._sure,
         )
         inside = (self.position >= self.lower) & (self.position <= self.upper)
         clipped = np.clip(position, self.lower, self.upper)
@@ -191,6 +235,13 @@ class JointInterpolator:
         self.velocity = np.where(new == position, velocity, (new - self.position) / dt)
         self.position = new
         return self.position.copy()
+
+
+def _not_past(point: FloatArray, before: FloatArray, after: FloatArray) -> FloatArray:
+    """``after`` [rad], the position a move from ``before`` got to, but held at ``point`` where
+    the move would cross it (elementwise)."""
+    crossed = (before - point) * (after - point) < 0.0
+    return np.where(crossed, point, after)
 
 
 @dataclass(frozen=True)
@@ -253,8 +304,8 @@ class FriBridge(BridgeBase):
         self._target: FloatArray | None = None
         self._target_stamp = -math.inf
         self._target_seq = 0
-        self._used_seq = 0
-        self._stream: list[FloatArray] = []  # targets not yet passed to the interpolator
+        self._passed_seq = 0  # the last target passed to the interpolator
+        self._stream: list[tuple[int, FloatArray]] = []  # (seq, target) not yet passed to it
         self._sock: socket.socket | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -296,7 +347,7 @@ class FriBridge(BridgeBase):
                     self._target[i] = commands[joint]
             self._target_stamp = self._clock.now()
             self._target_seq += 1
-            self._stream.append(self._target.copy())
+            self._stream.append((self._target_seq, self._target.copy()))
             del self._stream[: -JointInterpolator.MAX_QUEUE]
 
     # ---- the UDP exchange ------------------------------------------------------------------
@@ -394,8 +445,9 @@ class FriBridge(BridgeBase):
                 self._held = True
         else:
             self._held = False
-            for each in stream:
-                self._interp.retarget(each)
+            for seq, each in stream:
+                self._interp.retarget(each, max(seq - self._passed_seq, 1))
+                self._passed_seq = seq
         return self._interp.step(cycle)
 
     def _new_session(self) -> None:
