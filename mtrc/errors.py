@@ -6,7 +6,10 @@ Each subclass carries its data as attributes, so the server can turn it into an 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, TypeAlias
+
+ErrorCause: TypeAlias = Literal["interlock_off", "braking"]
+"""Why a refusal a page acts on was made (the ``error`` frame's ``cause``)."""
 
 
 class MtrcError(Exception):
@@ -21,7 +24,7 @@ class MtrcError(Exception):
     """
 
     code = "error"
-    cause: str | None = None
+    cause: ErrorCause | None = None
 
     def __init__(self, detail: str, **data: Any) -> None:
         super().__init__(detail)

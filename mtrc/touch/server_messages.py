@@ -11,7 +11,7 @@ from typing import Annotated, Literal, TypeAlias
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from mtrc.errors import MtrcError
+from mtrc.errors import ErrorCause, MtrcError
 from mtrc.touch.protocol import Role
 
 
@@ -187,7 +187,7 @@ class ErrorFrame(_ServerModel):
     code: str
     detail: str
     ref: str | None = None
-    cause: str | None = None
+    cause: ErrorCause | None = None
 
 
 ServerMessage: TypeAlias = Annotated[
