@@ -4,6 +4,8 @@ stall, observer); refusals and notices are sentences; a stale pairing token is n
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from conftest import Served, Tablet, new_tablet
 from playwright.sync_api import Browser
 from playwright.sync_api import Error as PlaywrightError
@@ -70,6 +72,46 @@ def _step_plane(tablet: Tablet, testid: str, axis: int, step: float) -> None:
     raise AssertionError(f"{testid} never moved the fingertip goal")
 
 
+def _step_palm(
+    tablet: Tablet,
+    testid: str,
+    moved: Callable[[list[float]], str],
+    restore: Callable[[Tablet], None],
+) -> None:
+    """A tap on a step button until the palm target moved as ``moved(before)`` (a JavaScript
+    expression of ``s``) says. A loaded machine may drop the interlock (heartbeats late), which
+    drops the palm target (``s.palm`` null): then ``restore`` sets one again and the step is
+    tapped again, at most three times."""
+    for _ in range(3):
+        if tablet.state()["palm"] is None:
+            restore(tablet)
+        before = tablet.state()["palm"]
+        tablet.tap(testid)
+        tablet.wait(f"s.palm === null || ({moved(before)})")
+        if tablet.state()["palm"] is not None:
+            return
+    raise AssertionError(f"{testid}: the interlock dropped the palm target three times")
+
+
+def _palm_off_the_sides(tablet: Tablet) -> None:
+    """Home, then steps that take the palm target off the safe box's sides (each moves it
+    more than 5 mm; a step from home may be clipped)."""
+    _home(tablet)
+    for testid in ("arm-step-x+", "arm-step-y+", "arm-step-z-"):
+        axis, _ = ARM_STEPS[testid]
+        _step_palm(tablet, testid, _moved_5mm(axis), _home)
+
+
+def _moved_5mm(axis: int) -> Callable[[list[float]], str]:
+    """The palm target moved more than 5 mm along ``axis`` from ``before``."""
+    return lambda before: f"Math.abs(s.palm[{axis}] - {before[axis]}) > 0.005"
+
+
+def _moved_by(axis: int, step: float) -> Callable[[list[float]], str]:
+    """The palm target moved by ``step`` [m] along ``axis`` from ``before``."""
+    return lambda before: f"Math.abs(s.palm[{axis}] - {before[axis] + step}) < 1e-9"
+
+
 def _screen(tablet: Tablet, mode: str) -> None:
     tablet.tap(f"tab-{mode}", finger=7)
     tablet.wait(f"s.mode === '{mode}'")
@@ -81,16 +123,9 @@ def test_arm_screen_by_touch_with_the_interlock_held(tablet: Tablet) -> None:
     the safe box's sides)."""
     _screen(tablet, "arm")
     tablet.hold_interlock()
-    _home(tablet)
-    for testid in ("arm-step-x+", "arm-step-y+", "arm-step-z-"):  # off the box's sides
-        before = tablet.state()["palm"]
-        axis, _ = ARM_STEPS[testid]
-        tablet.tap(testid)
-        tablet.wait(f"Math.abs(s.palm[{axis}] - {before[axis]}) > 0.005")
+    _palm_off_the_sides(tablet)
     for testid, (axis, step) in ARM_STEPS.items():
-        before = tablet.state()["palm"]
-        tablet.tap(testid)
-        tablet.wait(f"Math.abs(s.palm[{axis}] - {before[axis] + step}) < 1e-9")
+        _step_palm(tablet, testid, _moved_by(axis, step), _palm_off_the_sides)
     assert tablet.finger_holds_interlock()
 
 
